@@ -1,0 +1,1 @@
+"""Built-in planners (registered by entry point)."""

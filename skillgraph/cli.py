@@ -1,0 +1,195 @@
+"""The ``skillgraph`` command: a thin driver over the library (every command has a Python twin).
+
+Errors a user can meet end in one sentence on stderr and the error's own exit code, never a
+traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from skillgraph import registry
+from skillgraph.errors import SkillGraphError
+from skillgraph.skill import type_name
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Language + one camera frame -> a checked graph of manipulation skills.")
+robots_app = typer.Typer(no_args_is_help=False, invoke_without_command=True,
+                         help="List robot profiles, or inspect one.")
+app.add_typer(robots_app, name="robots")
+out = Console()
+err = Console(stderr=True)
+
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")]
+
+
+def _print_json(data) -> None:
+    sys.stdout.write(json.dumps(data, indent=2, default=str) + "\n")
+
+
+@app.command("skills")
+def skills_cmd(as_json: JsonOpt = False) -> None:
+    """List the registered skills."""
+    rows = []
+    for name in registry.skills.names():
+        s = registry.skills.get(name)
+        rows.append({
+            "name": name, "motion": s.motion, "posture": s.posture, "checkpoint": s.checkpoint,
+            "params": {k: type_name(f.annotation) for k, f in s.Params.model_fields.items()},
+            "description": s.description, "origin": registry.skills.origin(name),
+        })
+    if as_json:
+        _print_json({"skills": rows, "failed": registry.skills.failures})
+        return
+    t = Table(title="skills")
+    for col in ("name", "params", "motion", "posture", "description"):
+        t.add_column(col)
+    for r in rows:
+        t.add_row(r["name"], ", ".join(f"{k}: {v}" for k, v in r["params"].items()), r["motion"],
+                  r["posture"] or "-", r["description"])
+    out.print(t)
+    for name, why in registry.skills.failures.items():
+        err.print(f"[yellow]skipped skill plugin {name}: {why}[/]")
+
+
+@app.command("planners")
+def planners_cmd(as_json: JsonOpt = False) -> None:
+    """List the registered planners."""
+    rows = [{"name": n, "origin": registry.planners.origin(n),
+             "description": (registry.planners.get(n).__doc__ or "").strip().splitlines()[0:1]}
+            for n in registry.planners.names()]
+    if as_json:
+        _print_json({"planners": rows, "failed": registry.planners.failures})
+        return
+    t = Table(title="planners")
+    t.add_column("name")
+    t.add_column("description")
+    for r in rows:
+        t.add_row(r["name"], " ".join(r["description"]))
+    out.print(t)
+
+
+@robots_app.callback()
+def robots_cmd(ctx: typer.Context, as_json: JsonOpt = False) -> None:
+    """List the registered robot profiles."""
+    if ctx.invoked_subcommand:
+        return
+    rows = []
+    for n in registry.robots.names():
+        p = registry.load_robot(n)
+        rows.append({"name": n, "description": p.description, "arms": sorted(p.arms),
+                     "cameras": sorted(p.cameras), "capabilities": p.capabilities,
+                     "profile": str(registry.robots.get(n))})
+    if as_json:
+        _print_json({"robots": rows, "failed": registry.robots.failures})
+        return
+    t = Table(title="robots")
+    for col in ("name", "arms", "cameras", "capabilities", "description"):
+        t.add_column(col)
+    for r in rows:
+        t.add_row(r["name"], ", ".join(r["arms"]), ", ".join(r["cameras"]),
+                  ", ".join(r["capabilities"]), r["description"])
+    out.print(t)
+
+
+@robots_app.command("show")
+def robots_show(name: str, as_json: JsonOpt = False) -> None:
+    """Print a validated robot profile (by name or path to profile.toml)."""
+    p = registry.load_robot(name)
+    data = p.model_dump(mode="json")
+    if as_json:
+        _print_json(data)
+    else:
+        out.print_json(data=data)
+
+
+def _dry_run(graph_file: Path, state_file: Optional[Path], as_json: bool, execute: bool) -> None:
+    from skillgraph.graph import SkillGraph
+    from skillgraph.predicates import State
+    from skillgraph.render import tree
+    from skillgraph.runtime import Executor
+    from skillgraph.world import SymbolicWorld
+
+    g = SkillGraph.load(graph_file)
+    if state_file is not None:
+        if not state_file.is_file():
+            raise SkillGraphError(f"{state_file}: no such state file")
+        state = State.from_json(json.loads(state_file.read_text()))
+        assumed = False
+    else:
+        state, assumed = g.required_state(), True
+    final = g.validate(state)
+    result = {"graph": g.to_dict(), "initial_state": state.to_json(), "assumed_state": assumed,
+              "final_state": final.to_json()}
+    if execute:
+        report = Executor().run(g, SymbolicWorld(state))
+        result["report"] = report.model_dump()
+    if as_json:
+        _print_json(result)
+        return
+    out.print(tree(g), markup=False, highlight=False)
+    out.print(("assumed " if assumed else "") + "initial state: " + ", ".join(map(str, state)))
+    out.print("after the graph: " + ", ".join(map(str, final)))
+    if execute:
+        out.print(f"dry run: {result['report']['outcome']}")
+
+
+@app.command("plan")
+def plan_cmd(
+    instruction: Annotated[str, typer.Argument(help='The request, e.g. "I want Fanta".')],
+    graph: Annotated[Optional[Path], typer.Option(help="Plan from a graph JSON file instead of a planner.")] = None,
+    state: Annotated[Optional[Path], typer.Option(help="Initial state as JSON [[Pred, args...], ...].")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Plan only; no motion.")] = True,
+    as_json: JsonOpt = False,
+) -> None:
+    """Plan a request: the graph and the reasoning trace, validated, with no motion."""
+    if graph is None:
+        raise SkillGraphError(
+            "planning from a camera frame needs a perception planner; none is registered yet "
+            f"(planners: {', '.join(registry.planners.names()) or 'none'}); pass --graph FILE"
+        )
+    _dry_run(graph, state, as_json, execute=False)
+
+
+@app.command("run")
+def run_cmd(
+    instruction: Annotated[str, typer.Argument(help='The request, e.g. "I want Fanta".')],
+    graph: Annotated[Optional[Path], typer.Option(help="Run a graph JSON file instead of planning.")] = None,
+    state: Annotated[Optional[Path], typer.Option(help="Initial state for --dry-run, as JSON.")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Execute on a symbolic world (no robot).")] = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Observe, plan, check, execute, verify and report."""
+    if not dry_run:
+        raise SkillGraphError("no simulated robot world is installed yet; use --dry-run --graph FILE")
+    if graph is None:
+        raise SkillGraphError("--dry-run needs --graph FILE until a perception planner exists")
+    _dry_run(graph, state, as_json, execute=True)
+
+
+def main() -> None:
+    try:
+        app(standalone_mode=False)
+    except SkillGraphError as e:
+        err.print(f"[bold red]error:[/] {e}", highlight=False, soft_wrap=True)
+        sys.exit(e.exit_code)
+    except (typer.Abort, KeyboardInterrupt):
+        err.print("aborted")
+        sys.exit(130)
+    except typer.Exit as e:
+        sys.exit(e.exit_code)
+    except typer.TyperException as e:  # usage errors: unknown command, bad option
+        if hasattr(e, "show"):
+            e.show()
+        sys.exit(getattr(e, "exit_code", 2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Built-in skills (registered by entry point)."""

@@ -1,0 +1,78 @@
+"""Grasping skills: side grasp, lift up and top pinch.
+
+They share one shape (reach the object on the table, close the hand to a posture, lift it) and
+differ in what they demand of the object and of the approach, so they are one base class and three
+declarations of those differences.
+"""
+
+from typing import ClassVar
+
+from skillgraph import (
+    ApproachClear,
+    Arm,
+    Effects,
+    HandEmpty,
+    Holding,
+    Lifted,
+    OnTable,
+    ShapeIs,
+    Skill,
+    SkillParams,
+    Upright,
+)
+
+
+class GraspParams(SkillParams):
+    obj: str  # the object's name in the scene
+    arm: Arm = "right"
+
+
+class _Grasp(Skill):
+    """Reach ``obj`` from ``approach``, close the hand to ``posture``, lift it off the table."""
+
+    Params = GraspParams
+    motion = "grasp"
+    approach: ClassVar[str]
+    shape: ClassVar[str | None] = None  # required perceived shape, if any
+    upright: ClassVar[bool] = False
+
+    def preconditions(self, p: GraspParams):
+        pre = [HandEmpty(p.arm), OnTable(p.obj), ApproachClear(p.obj, self.approach)]
+        if self.shape:
+            pre.append(ShapeIs(p.obj, self.shape))
+        if self.upright:
+            pre.append(Upright(p.obj))
+        return pre
+
+    def effects(self, p: GraspParams):
+        return Effects(
+            add=[Holding(p.arm, p.obj), Lifted(p.obj)],
+            delete=[HandEmpty(p.arm), OnTable(p.obj)],
+        )
+
+
+class SideGrasp(_Grasp):
+    name = "side_grasp"
+    description = "Wrap the hand around an upright cylinder from the side, then lift it."
+    approach = "side"
+    shape = "cylindrical"
+    upright = True
+    posture = "side_grasp"
+    checkpoint = "side_grasp"
+
+
+class LiftUp(_Grasp):
+    name = "lift_up"
+    description = "Grasp from above: for crushed objects and for objects whose side is blocked."
+    approach = "top"
+    posture = "lift_up"
+    checkpoint = "lift_up"
+
+
+class TopPinch(_Grasp):
+    name = "top_pinch"
+    description = "Pinch a thin, flat object between thumb and index from above."
+    approach = "top"
+    shape = "thin_flat"
+    posture = "top_pinch"
+    checkpoint = "top_pinch"

@@ -1,0 +1,154 @@
+"""Executor behaviour, written as tables of what each node should do."""
+
+import pytest
+
+import skillgraph as sg
+from skillgraph.planning import Plan, PlanningContext
+
+
+def _statuses(report):
+    return [(n.id, n.invocation, n.status, [a.status for a in n.attempts]) for n in report.nodes]
+
+
+def test_runs_in_order_and_verifies(fanta_graph, fanta_state):
+    report = sg.Executor().run(fanta_graph, sg.SymbolicWorld(fanta_state))
+    assert report.ok
+    assert _statuses(report) == [
+        ("n0", "side_grasp(obj=fanta)", "success", ["success"]),
+        ("n1", "deliver(obj=fanta, to=hand)", "success", ["success"]),
+    ]
+    assert "Delivered(fanta, hand)" in report.final_state
+
+
+def test_retry_then_success(fanta_graph, fanta_state):
+    world = sg.SymbolicWorld(fanta_state, failures={"side_grasp": 1})
+    report = sg.Executor().run(fanta_graph, world)
+    assert report.ok
+    assert _statuses(report)[0] == ("n0", "side_grasp(obj=fanta)", "success", ["failure", "success"])
+
+
+def test_alternative_after_retries(fanta_graph, fanta_state):
+    world = sg.SymbolicWorld(fanta_state, failures={"side_grasp": 2})
+    report = sg.Executor(sg.ExecutorConfig(max_attempts=2)).run(fanta_graph, world)
+    assert _statuses(report)[0] == ("n0", "lift_up(obj=fanta)", "success", ["failure", "failure", "success"])
+
+
+def test_refused_when_a_precondition_is_false_live(fanta_graph, fanta_state):
+    """The first attempt fails and knocks the can over: side grasp is then refused, lift up runs."""
+    def knock_over(world, skill):
+        world.facts = world.facts.apply([], [sg.Upright("fanta")])
+
+    world = sg.SymbolicWorld(fanta_state, failures={"side_grasp": 1}, on_fail=knock_over)
+    report = sg.Executor().run(fanta_graph, world)
+    n0 = report.nodes[0]
+    assert [a.status for a in n0.attempts] == ["failure", "refused", "success"]
+    assert "precondition Upright(fanta) is false" in n0.attempts[1].reason
+    assert n0.invocation == "lift_up(obj=fanta)"
+
+
+class _Replanner(sg.Planner):
+    """Re-plans from the current state: lift up instead of the failed side grasp."""
+
+    name = "replanner"
+
+    def __init__(self):
+        self.contexts = []
+
+    def plan(self, instruction, observation, context: PlanningContext) -> Plan:
+        self.contexts.append(context)
+        g = sg.SkillGraph()
+        a = g.add("lift_up", {"obj": "fanta"})
+        g.add("deliver", {"obj": "fanta"}, after=a)
+        return Plan(graph=g, planner=self.name)
+
+
+def test_recovery_replans_at_the_failed_node(fanta_state):
+    g = sg.SkillGraph()
+    g.add("side_grasp", {"obj": "fanta"}, id="grasp")
+    world = sg.SymbolicWorld(fanta_state, failures={"side_grasp": 5})
+    planner = _Replanner()
+    report = sg.Executor().run(g, world, planner=planner, instruction="I want Fanta")
+    assert report.ok and report.replans == 1
+    assert _statuses(report) == [
+        ("grasp", "side_grasp(obj=fanta)", "failure", ["failure", "failure"]),
+        ("n0", "lift_up(obj=fanta)", "success", ["success"]),
+        ("n1", "deliver(obj=fanta)", "success", ["success"]),
+    ]
+    ctx = planner.contexts[0]
+    assert ctx.failed[0].node == "grasp" and "failed (scripted)" in ctx.failed[0].reason
+    assert sg.OnTable("fanta") in ctx.state  # the planner saw the live state, not the plan's
+
+
+def test_recovery_keeps_what_was_done(fanta_state):
+    """A failure at the second node re-plans from there: the grasp is not repeated."""
+    seen = []
+
+    class FromHere(sg.Planner):
+        def plan(self, instruction, observation, context):
+            seen.append([str(d) for d in context.done])
+            g = sg.SkillGraph()
+            g.add("deliver", {"obj": "fanta"})
+            return Plan(graph=g)
+
+    g = sg.SkillGraph()
+    a = g.add("side_grasp", {"obj": "fanta"})
+    g.add("deliver", {"obj": "fanta"}, after=a)
+    world = sg.SymbolicWorld(fanta_state, failures={"deliver": 2})
+    report = sg.Executor().run(g, world, planner=FromHere())
+    assert report.ok
+    assert seen == [["side_grasp(obj=fanta)"]]
+    assert [n.status for n in report.nodes] == ["success", "failure", "success"]
+
+
+def test_failure_without_planner_reports_and_skips(fanta_graph, fanta_state):
+    world = sg.SymbolicWorld(fanta_state, failures={"side_grasp": 9, "lift_up": 9})
+    report = sg.Executor().run(fanta_graph, world)
+    assert not report.ok
+    assert report.reason.startswith("node n0 failed: lift_up(obj=fanta, arm=right): failed (scripted)")
+    assert report.nodes[1].status == "skipped"
+    assert sg.OnTable("fanta") in world.state()
+
+
+def test_run_graph_raises_on_failure(fanta_graph, fanta_state):
+    with pytest.raises(sg.ExecutionError, match="node n0 failed"):
+        sg.run_graph(fanta_graph, sg.SymbolicWorld(fanta_state, failures={"side_grasp": 9, "lift_up": 9}))
+
+
+def test_invalid_graph_does_not_move(fanta_state):
+    g = sg.SkillGraph()
+    g.add("deliver", {"obj": "fanta"})
+    world = sg.SymbolicWorld(fanta_state)
+    with pytest.raises(sg.GraphValidationError):
+        sg.Executor().run(g, world)
+    assert world.state() == fanta_state
+
+
+def test_fallback_planner_records_why():
+    class Down(sg.Planner):
+        name = "vlm"
+
+        def plan(self, *a):
+            raise sg.BackendError("endpoint unreachable")
+
+    class Rules(sg.Planner):
+        name = "rules"
+
+        def plan(self, *a):
+            g = sg.SkillGraph()
+            g.add("side_grasp", {"obj": "fanta"})
+            return Plan(graph=g, planner="rules")
+
+    plan = sg.FallbackPlanner([Down(), Rules()], fallback_on=(sg.BackendError, sg.PlanningError)).plan(
+        "I want Fanta", sg.Observation(), PlanningContext())
+    assert plan.planner == "rules"
+    assert plan.trace[0].step == "fallback" and "vlm failed: endpoint unreachable" in plan.trace[0].detail
+
+
+def test_fallback_planner_does_not_swallow_final_answers():
+    class Nothing(sg.Planner):
+        def plan(self, *a):
+            raise sg.ObjectNotFoundError("unicorn", ["fanta"])
+
+    with pytest.raises(sg.ObjectNotFoundError):
+        sg.FallbackPlanner([Nothing(), Nothing()], final=(sg.ObjectNotFoundError,)).plan(
+            "I want a unicorn", sg.Observation(), PlanningContext())
