@@ -1,0 +1,72 @@
+"""The named objects scenes are built from, and a way to copy one with changes."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from skillgraph.errors import UnknownNameError
+from skillgraph.sim.containers import Bottle, Cup, Mug
+from skillgraph.sim.hand import HumanHand
+from skillgraph.sim.objects import (
+    BLUE,
+    GREEN,
+    LIGHT_BLUE,
+    MAGENTA,
+    ORANGE,
+    PURPLE,
+    RED,
+    TEAL,
+    WATER_BLUE,
+    WHITE,
+    YELLOW,
+    Ball,
+    Block,
+    Can,
+    SimObject,
+    SquashedCan,
+    WaterDrop,
+)
+
+CATALOG: dict[str, SimObject] = {
+    o.name: o
+    for o in (
+        Can(name="fanta", colour=ORANGE),
+        Can(name="sprite", colour=GREEN),
+        SquashedCan(name="squashed_coke", colour=RED),
+        Block(
+            name="tissue",
+            kind="tissue",
+            colour=WHITE,
+            mass_kg=0.01,
+            friction=1.0,
+            extents_m=(0.10, 0.10, 0.005),
+        ),
+        HumanHand(name="hand"),
+        Cup(name="cup", colour=TEAL),
+        Bottle(name="bottle", colour=LIGHT_BLUE),
+        WaterDrop(name="water", colour=WATER_BLUE),
+        Block(name="box", colour=YELLOW, extents_m=(0.06, 0.06, 0.08)),
+        Mug(name="mug", colour=PURPLE),
+        Ball(name="ball", colour=MAGENTA),
+        Block(
+            name="obstacle", kind="obstacle", colour=BLUE, mass_kg=0.5, extents_m=(0.04, 0.16, 0.16)
+        ),
+    )
+}
+"""Named object instances; scenes refer to these names."""
+
+
+def make_object(item: str, name: str | None = None, **changes: object) -> SimObject:
+    """Return a copy of catalog entry ``item``, renamed to ``name`` and with fields changed.
+
+    Raises:
+        UnknownNameError: if ``item`` is not in :data:`CATALOG` (the message lists the valid names).
+
+    """
+    try:
+        base = CATALOG[item]
+    except KeyError:
+        raise UnknownNameError("object", item, CATALOG) from None
+    if name is not None:
+        changes["name"] = name
+    return dataclasses.replace(base, **changes) if changes else base

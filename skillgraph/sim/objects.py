@@ -1,0 +1,346 @@
+"""Procedural objects: the base class, the cans (upright and crushed), boxes, balls and water.
+
+Each object is a frozen dataclass: a ``name`` (unique in a scene), a semantic ``kind`` (what a
+planner reasons about: ``can``, ``squashed_can``, ``tissue``, ``hand``...), a dominant ``colour``
+(RGBA in [0, 1], what a colour detector looks for), physical parameters (kg, m, friction
+coefficients) and ``spawn(client, pose) -> body id``. Geometry is generated in code; nothing is
+downloaded. Containers, the hand and the table live in sibling modules; the named instances scenes
+use are in :mod:`skillgraph.sim.catalog`.
+
+Frames: an object's origin is the centre of its bounding box and its authored orientation is its
+rest pose on a table (cans upright, the crushed can lying on its side), except the hand (origin at
+the palm centre, palm up, fingers along +x), the mug (origin on its axis) and the table (origin on
+the floor). ``bounds_m`` gives the box in the object frame either way.
+"""
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from functools import cached_property
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+import pybullet
+
+from skillgraph.errors import BackendError
+from skillgraph.sim import _mesh
+from skillgraph.sim._crush import crushed_can_mesh
+from skillgraph.sim._mesh import Mesh, translation
+from skillgraph.sim.client import SimClient
+from skillgraph.sim.pose import IDENTITY_QUAT, Pose
+
+RGBA = tuple[float, float, float, float]
+Vec3 = tuple[float, float, float]
+
+# Colours: hues kept apart so a colour detector tells them from each other and from the grey table.
+ORANGE: RGBA = (1.00, 0.45, 0.00, 1.0)  # Fanta, hue ~27 deg
+GREEN: RGBA = (0.05, 0.60, 0.15, 1.0)  # Sprite, ~128 deg
+RED: RGBA = (0.80, 0.03, 0.05, 1.0)  # Coke, ~358 deg
+WHITE: RGBA = (0.96, 0.96, 0.94, 1.0)  # tissue, unsaturated and bright
+SKIN: RGBA = (0.88, 0.66, 0.53, 1.0)  # hand, ~22 deg but low saturation
+TEAL: RGBA = (0.00, 0.55, 0.60, 1.0)  # cup, ~185 deg
+LIGHT_BLUE: RGBA = (0.55, 0.75, 0.95, 1.0)  # bottle, ~210 deg, low saturation
+WATER_BLUE: RGBA = (0.15, 0.40, 1.00, 1.0)  # water, ~222 deg
+YELLOW: RGBA = (0.95, 0.88, 0.10, 1.0)  # box distractor, ~55 deg
+PURPLE: RGBA = (0.45, 0.20, 0.70, 1.0)  # mug distractor, ~270 deg
+MAGENTA: RGBA = (0.85, 0.15, 0.60, 1.0)  # ball distractor, ~321 deg
+BLUE: RGBA = (0.10, 0.20, 0.75, 1.0)  # obstacle, ~231 deg
+SILVER: RGBA = (0.78, 0.78, 0.80, 1.0)  # can lids and rims
+TABLE_GREY: RGBA = (0.58, 0.58, 0.56, 1.0)
+LEG_GREY: RGBA = (0.30, 0.30, 0.30, 1.0)
+FLOOR_GREY: RGBA = (0.40, 0.40, 0.42, 1.0)
+
+
+class Shapes(NamedTuple):
+    """PyBullet ids an object's body is made of; ``texture`` is None for plain-coloured shapes."""
+
+    collision: int
+    visual: int
+    texture: int | None
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimObject(ABC):
+    """An object that can be spawned into a :class:`~skillgraph.sim.client.SimClient` world.
+
+    Attributes:
+        name: unique name in a scene (``fanta``).
+        kind: semantic kind (``can``).
+        colour: dominant RGBA colour in [0, 1].
+        mass_kg: mass (kg); ignored for fixed objects.
+        friction: lateral (Coulomb) friction coefficient.
+        rolling_friction, spinning_friction: PyBullet's rolling and torsional friction (m).
+        restitution: bounciness in [0, 1].
+
+    """
+
+    name: str
+    kind: str
+    colour: RGBA
+    mass_kg: float
+    friction: float = 0.8
+    rolling_friction: float = 0.0
+    spinning_friction: float = 0.001
+    restitution: float = 0.0
+
+    fixed: ClassVar[bool] = False  # a static body (the hand, the table)
+    round_footprint: ClassVar[bool] = False  # footprint on the table is a disc (else a rectangle)
+    hover_m: ClassVar[float | None] = None  # held this far above the table instead of resting on it
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            raise ValueError(f"{type(self).__name__}: name must not be empty")
+        if len(self.colour) != 4 or not all(0.0 <= c <= 1.0 for c in self.colour):
+            raise ValueError(f"{self.name}: colour must be 4 values in [0, 1], got {self.colour}")
+        if not self.fixed and self.mass_kg <= 0:
+            raise ValueError(f"{self.name}: mass_kg must be > 0, got {self.mass_kg}")
+        for field in ("friction", "rolling_friction", "spinning_friction"):
+            if getattr(self, field) < 0:
+                raise ValueError(f"{self.name}: {field} must be >= 0, got {getattr(self, field)}")
+        if not 0.0 <= self.restitution <= 1.0:
+            raise ValueError(f"{self.name}: restitution must be in [0, 1], got {self.restitution}")
+
+    @property
+    @abstractmethod
+    def size_m(self) -> Vec3:
+        """Extents of the bounding box in the object frame (m)."""
+
+    @property
+    def bounds_m(self) -> tuple[Vec3, Vec3]:
+        """``(low, high)`` corners of the bounding box in the object frame (m)."""
+        half = np.asarray(self.size_m) / 2
+        return tuple(-half), tuple(half)  # type: ignore[return-value]
+
+    @abstractmethod
+    def _shapes(self, client: SimClient) -> Shapes:
+        """Create (or fetch from the client's cache) the collision and visual shapes."""
+
+    def spawn(self, client: SimClient, pose: Pose) -> int:
+        """Create the body at ``pose`` (world frame) and return its PyBullet body id.
+
+        Raises:
+            BackendError: if PyBullet refuses a shape or the body.
+
+        """
+        shapes = self._shapes(client)
+        if shapes.collision < -1 or shapes.visual < -1:
+            raise BackendError(f"PyBullet could not create the shapes of {self.name!r}")
+        body = client.createMultiBody(
+            baseMass=0.0 if self.fixed else self.mass_kg,
+            baseCollisionShapeIndex=shapes.collision,
+            baseVisualShapeIndex=shapes.visual,
+            basePosition=pose.position,
+            baseOrientation=pose.orientation,
+        )
+        if body < 0:
+            raise BackendError(f"PyBullet could not create the body of {self.name!r}")
+        client.changeDynamics(
+            body,
+            -1,
+            lateralFriction=self.friction,
+            rollingFriction=self.rolling_friction,
+            spinningFriction=self.spinning_friction,
+            restitution=self.restitution,
+        )
+        if shapes.texture is not None:
+            client.changeVisualShape(
+                body, -1, textureUniqueId=shapes.texture, rgbaColor=[1, 1, 1, 1]
+            )
+        return body
+
+    # -- helpers for subclasses ----------------------------------------------------------------
+
+    def _mesh_shapes(
+        self, client: SimClient, mesh: Mesh, palette: tuple[RGBA, ...], collision: int
+    ):
+        texture = client.cached(("texture", palette), lambda: _load_texture(client, palette))
+        visual = client.cached(("visual", self), lambda: _mesh_visual(client, mesh))
+        return Shapes(collision, visual, texture)
+
+
+def _load_texture(client: SimClient, palette: tuple[RGBA, ...]) -> int:
+    tex = client.loadTexture(str(_mesh.palette_png(palette)))
+    if tex < 0:
+        raise BackendError("PyBullet could not load a palette texture")
+    return tex
+
+
+def _mesh_visual(client: SimClient, mesh: Mesh) -> int:
+    return client.createVisualShape(
+        client.GEOM_MESH,
+        vertices=mesh.vertices.tolist(),
+        indices=mesh.indices.reshape(-1).astype(int).tolist(),
+        normals=mesh.normals.tolist(),
+        uvs=mesh.uvs.tolist(),
+        rgbaColor=[1, 1, 1, 1],
+    )
+
+
+class Part(NamedTuple):
+    """One primitive of a compound collision shape, placed in the object frame (m, quaternion)."""
+
+    shape: int  # pybullet.GEOM_BOX, GEOM_CYLINDER, GEOM_CAPSULE or GEOM_SPHERE
+    half_extents: Vec3 = (0.0, 0.0, 0.0)  # boxes
+    radius: float = 0.0  # cylinders, capsules, spheres
+    length: float = 0.0  # cylinders, capsules: along the part's +z
+    position: Vec3 = (0.0, 0.0, 0.0)
+    orientation: tuple[float, float, float, float] = IDENTITY_QUAT
+
+
+def compound_shape(client: SimClient, parts: list[Part]) -> int:
+    """Create one collision shape made of ``parts``; returns its id."""
+    return client.createCollisionShapeArray(
+        shapeTypes=[p.shape for p in parts],
+        halfExtents=[list(p.half_extents) for p in parts],
+        radii=[p.radius for p in parts],
+        lengths=[p.length for p in parts],
+        collisionFramePositions=[list(p.position) for p in parts],
+        collisionFrameOrientations=[list(p.orientation) for p in parts],
+    )
+
+
+def part_mesh(part: Part, colour: int, n_colours: int) -> Mesh:
+    """Return a visual mesh of a box or capsule :class:`Part`, in the object frame."""
+    pose = Pose(part.position, part.orientation).matrix()
+    if part.shape == pybullet.GEOM_BOX:
+        return _mesh.box_mesh(part.half_extents, colour, n_colours).transformed(pose)
+    if part.shape == pybullet.GEOM_CAPSULE:
+        return _mesh.capsule_mesh(part.radius, part.length, colour, n_colours).transformed(pose)
+    raise ValueError(f"part_mesh: only boxes and capsules, got PyBullet shape {part.shape}")
+
+
+def primitive_shapes(client: SimClient, key: object, shape: int, colour: RGBA, **dims) -> Shapes:
+    """Return a PyBullet primitive's collision and visual shapes, made once per world."""
+
+    def make() -> Shapes:
+        col = client.createCollisionShape(shape, **dims)
+        vis = client.createVisualShape(shape, rgbaColor=list(colour), **dims)
+        return Shapes(col, vis, None)
+
+    return client.cached(("primitive", key), make)
+
+
+# -- cans ------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class Can(SimObject):
+    """An upright drink can: painted wall, silver lid, bottom and necked rims."""
+
+    kind: str = "can"
+    mass_kg: float = 0.2
+    radius_m: float = 0.033
+    height_m: float = 0.122
+    metal: RGBA = SILVER
+    round_footprint: ClassVar[bool] = True
+
+    @property
+    def size_m(self) -> Vec3:
+        return (2 * self.radius_m, 2 * self.radius_m, self.height_m)
+
+    def _shapes(self, client: SimClient) -> Shapes:
+        r, h = self.radius_m, self.height_m
+        profile = [
+            (0, 0),
+            (r - 0.006, 0),
+            (r, 0.008),
+            (r, h - 0.012),
+            (r - 0.006, h - 0.003),
+            (r - 0.006, h),
+            (0, h),
+        ]
+        mesh = _mesh.lathe(profile, [1, 1, 0, 1, 1, 1], 2, segments=40)
+        mesh = mesh.transformed(translation(0, 0, -h / 2))
+        col = client.cached(
+            ("can", r, h),
+            lambda: client.createCollisionShape(client.GEOM_CYLINDER, radius=r, height=h),
+        )
+        return self._mesh_shapes(client, mesh, (self.colour, self.metal), col)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SquashedCan(SimObject):
+    """A crushed, flattened, creased can lying on its side (axis along x); collision is its hull."""
+
+    kind: str = "squashed_can"
+    mass_kg: float = 0.03
+    radius_m: float = 0.033  # before crushing
+    length_m: float = 0.122  # before crushing
+    height_m: float = 0.036  # lying on its side, after crushing
+    seed: int = 0  # the shape of the dents
+    metal: RGBA = SILVER
+
+    @cached_property
+    def _geometry(self) -> tuple[Mesh, np.ndarray]:
+        return crushed_can_mesh(
+            self.radius_m, self.length_m, self.height_m, self.seed, 0, 1, n_colours=2
+        )
+
+    @property
+    def size_m(self) -> Vec3:
+        lo, hi = self._geometry[0].bounds()
+        return tuple(float(v) for v in hi - lo)  # type: ignore[return-value]
+
+    def _shapes(self, client: SimClient) -> Shapes:
+        mesh, points = self._geometry
+        col = client.cached(
+            ("hull", self),
+            lambda: client.createCollisionShape(client.GEOM_MESH, vertices=points.tolist()),
+        )
+        return self._mesh_shapes(client, mesh, (self.colour, self.metal), col)
+
+
+# -- flat things, boxes, balls, water --------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class Block(SimObject):
+    """A box: a tissue (thin and light), a distractor, an obstacle."""
+
+    kind: str = "box"
+    mass_kg: float = 0.1
+    extents_m: Vec3 = (0.06, 0.06, 0.08)
+
+    @property
+    def size_m(self) -> Vec3:
+        return self.extents_m
+
+    def _shapes(self, client: SimClient) -> Shapes:
+        half = [e / 2 for e in self.extents_m]
+        return primitive_shapes(
+            client,
+            ("box", self.extents_m, self.colour),
+            client.GEOM_BOX,
+            self.colour,
+            halfExtents=half,
+        )
+
+
+@dataclass(frozen=True, kw_only=True)
+class Ball(SimObject):
+    """A sphere; rolling friction keeps it from rolling away forever."""
+
+    kind: str = "ball"
+    mass_kg: float = 0.06
+    radius_m: float = 0.035
+    rolling_friction: float = 0.002
+    round_footprint: ClassVar[bool] = True
+
+    @property
+    def size_m(self) -> Vec3:
+        return (2 * self.radius_m,) * 3  # type: ignore[return-value]
+
+    def _shapes(self, client: SimClient) -> Shapes:
+        key = ("sphere", self.radius_m, self.colour)
+        return primitive_shapes(client, key, client.GEOM_SPHERE, self.colour, radius=self.radius_m)
+
+
+@dataclass(frozen=True, kw_only=True)
+class WaterDrop(Ball):
+    """One sphere of "water": small, light, slippery. All drops in a world share their shapes."""
+
+    kind: str = "water"
+    mass_kg: float = 0.001
+    radius_m: float = 0.006
+    friction: float = 0.05
+    rolling_friction: float = 0.0001
+    spinning_friction: float = 0.0001

@@ -1,0 +1,122 @@
+import math
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from skillgraph.errors import InfeasibleError, UnknownNameError
+from skillgraph.sim import SceneSpec, SimClient, build_scene, scene_spec
+from skillgraph.sim._placement import footprint, gap
+from skillgraph.sim.objects import SquashedCan
+from skillgraph.sim.pose import quat_to_matrix
+
+
+def _poses(spec, workspace, seed):
+    with SimClient() as sim:
+        scene = build_scene(sim, spec, workspace, seed)
+        return {n: scene.pose(n) for n in scene.names()}
+
+
+@pytest.mark.sim
+def test_same_seed_same_scene(workspace):
+    a, b = _poses("bar", workspace, 7), _poses("bar", workspace, 7)
+    assert a.keys() == b.keys()
+    for name in a:
+        np.testing.assert_allclose(a[name].position, b[name].position, atol=1e-9)
+        np.testing.assert_allclose(a[name].orientation, b[name].orientation, atol=1e-9)
+
+
+@pytest.mark.sim
+def test_different_seeds_differ(workspace):
+    a, b = _poses("bar", workspace, 1), _poses("bar", workspace, 2)
+    moved = [
+        n
+        for n in set(a) & set(b)
+        if np.linalg.norm(np.subtract(a[n].position, b[n].position)) > 0.01
+    ]
+    assert len(moved) >= 4
+
+
+@pytest.mark.sim
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5])
+def test_bar_layout(workspace, seed):
+    with SimClient() as sim:
+        scene = build_scene(sim, "bar", workspace, seed)
+        names = scene.names()
+        assert {"fanta", "sprite", "squashed_coke", "tissue", "hand", "box"} <= set(names)
+        table_top = scene.table_height_m
+        fps = []
+        for name in names:
+            obj, pose = scene[name].model, scene.pose(name)
+            x, y, z = pose.position
+            if name != "hand":  # on the table, inside the workspace
+                assert workspace.x_m[0] <= x <= workspace.x_m[1], name
+                assert workspace.y_m[0] <= y <= workspace.y_m[1], name
+                assert scene.box_corners(name)[:, 2].min() == pytest.approx(table_top, abs=0.005)
+            fps.append(footprint(obj, x, y, pose.yaw()))
+        for i, a in enumerate(fps):  # non-overlapping, even after settling
+            for b in fps[i + 1 :]:
+                assert gap(a, b) > 0.0, (a.name, b.name)
+        for can in ("fanta", "sprite"):
+            axis = quat_to_matrix(scene.pose(can).orientation)[:, 2]
+            assert axis[2] > math.cos(math.radians(3)), can  # upright
+        coke = scene["squashed_coke"].model
+        assert isinstance(coke, SquashedCan)
+        pts = coke._geometry[1] @ scene.pose("squashed_coke").rotation().T
+        assert np.ptp(pts[:, 2]) < 0.045  # flat, lying on its side
+        hand = scene.pose("hand").position
+        assert hand[2] == pytest.approx(table_top + 0.15)
+        assert math.hypot(hand[0] - 0.40, hand[1] + 0.40) < 0.05  # the profile's handover spot
+
+
+@pytest.mark.sim
+def test_obstacle_blocks_the_side_approach(workspace):
+    spec = scene_spec("bar").only("fanta", "sprite").with_obstacle(beside="fanta")
+    with SimClient() as sim:
+        scene = build_scene(sim, spec, workspace, 3)
+        can = np.array(scene.pose("fanta").position[:2])
+        wall = np.array(scene.pose("obstacle").position[:2])
+        to_robot = -can / np.linalg.norm(can)
+        offset = wall - can
+        assert offset @ to_robot > 0.05  # between the can and the robot
+        assert abs(offset @ np.array([-to_robot[1], to_robot[0]])) < 0.01  # on the approach line
+        assert np.linalg.norm(offset) < 0.033 + 0.02 + 0.02
+
+
+@pytest.mark.sim
+def test_subsets_and_inclusion(workspace):
+    with SimClient() as sim:
+        scene = build_scene(sim, scene_spec("bar").only("fanta", "tissue"), workspace, 0)
+        assert scene.names() == ["fanta", "tissue"]
+        assert scene.kind("tissue") == "tissue" and "sprite" not in scene
+        with pytest.raises(UnknownNameError, match="fanta"):
+            scene.pose("sprite")
+        assert scene.names_by_body()[scene.table_body] == "table"
+    with_mug = [s for s in range(12) if "mug" in _poses("bar", workspace, s)]
+    assert 0 < len(with_mug) < 12  # the mug is in about half of the bar scenes
+
+
+@pytest.mark.sim
+def test_overfull_scene_says_what_failed(workspace):
+    spec = SceneSpec(name="crowd", objects=[{"item": "tissue", "name": f"t{i}"} for i in range(40)])
+    with SimClient() as sim, pytest.raises(InfeasibleError, match="crowd"):
+        build_scene(sim, spec, workspace, 0)
+
+
+def test_spec_validation():
+    with pytest.raises(UnknownNameError, match="bar"):
+        scene_spec("pub")
+    with pytest.raises(ValidationError, match="unknown object 'fant'"):
+        SceneSpec(name="x", objects=["fant"])
+    with pytest.raises(ValidationError, match="unique"):
+        SceneSpec(name="x", objects=["fanta", "fanta"])
+    with pytest.raises(ValidationError, match="not a container"):
+        SceneSpec(name="x", objects=["fanta"], water={"inside": "fanta"})
+    with pytest.raises(ValidationError, match="beside.of"):
+        scene_spec("bar").with_obstacle(beside="nothing")
+    with pytest.raises(UnknownNameError):
+        scene_spec("bar").only("nothing")
+    pour = scene_spec("pour")
+    assert pour.water is not None and pour.water.inside == "bottle"
+    assert pour.without("bottle").water is None
+    assert "hand" in pour.with_objects("hand").names()
