@@ -63,7 +63,11 @@ class Observation:
     """What a planner sees: a camera frame and whatever else the world can tell it."""
 
     rgb: np.ndarray | None = None  # HxWx3 uint8
-    camera: str | None = None
+    camera: str | None = None  # which of the robot's cameras took it
+    # Calibration the robot knows about itself: a perception.PinholeCamera for this frame (its pose
+    # from forward kinematics) and the table surface height (m) from the profile's workspace.
+    camera_model: Any = None
+    table_z: float | None = None
     meta: dict[str, Any] = field(default_factory=dict)
 
 
