@@ -1,0 +1,99 @@
+"""Feasibility: joint limits, reach, self- and scene collision, named; paths sampled."""
+
+import pytest
+
+from skillgraph.errors import InfeasibleError
+from skillgraph.kinematics import (
+    Obstacle,
+    Target,
+    ViolationKind,
+    check_configuration,
+    check_path,
+    check_target,
+)
+
+TABLE = Obstacle.box("table", (0.70, 1.20, 0.04), (0.55, 0.0, 0.73))  # top at z = 0.75
+
+
+def kinds(feasibility):
+    return {v.kind for v in feasibility.violations}
+
+
+def test_home_is_feasible(model):
+    f = check_configuration(model, model.home_q(), [TABLE])
+    assert f.ok and f.violations == []
+    f.raise_if_infeasible("home")  # does not raise
+
+
+def test_joint_limit_is_named(model):
+    q = model.q_from_dict({"r_elbow": 3.0})
+    f = check_configuration(model, q)
+    (v,) = [v for v in f.violations if v.kind is ViolationKind.JOINT_LIMIT]
+    assert v.subject == "r_elbow" and v.value == 3.0 and v.bounds == model.limits("r_elbow")
+    assert "r_elbow" in str(v)
+
+
+def test_self_collision_arm_into_torso(model):
+    q = model.q_from_dict({"r_shoulder_roll": 0.7, "r_elbow": 1.5, "r_shoulder_yaw": 1.2})
+    f = check_configuration(model, q)
+    assert ViolationKind.SELF_COLLISION in kinds(f)
+    links = {(v.subject, v.other) for v in f.violations}
+    assert any("torso" in pair for pair in links), links
+
+
+def test_far_target_is_unreachable(right_ik):
+    check = check_target(right_ik, Target.position_only([1.4, -0.3, 0.8]), obstacles=[TABLE])
+    assert not check.feasibility.ok
+    (v,) = check.feasibility.violations
+    assert v.kind is ViolationKind.UNREACHABLE and v.subject == "r_grasp"
+    assert v.value > 0.3
+    with pytest.raises(InfeasibleError, match="cannot reach"):
+        check.feasibility.raise_if_infeasible("grasp at x = 1.4 m")
+
+
+def test_target_inside_the_table_hits_the_table(right_ik):
+    # reachable by IK, but the palm would be 5 cm inside the table top
+    target = Target.axis_aligned([0.40, -0.15, 0.70], [0, 0, 1], [0, 0, -1])
+    check = check_target(right_ik, target, obstacles=[TABLE])
+    assert check.ik.converged
+    assert not check.feasibility.ok
+    scene = [v for v in check.feasibility.violations if v.kind is ViolationKind.SCENE_COLLISION]
+    assert scene and all(v.other == "table" for v in scene)
+    assert "r_palm" in {v.subject for v in scene}
+    assert max(v.value for v in scene) > 0.01
+
+
+def test_collision_free_grasp_is_found_and_the_object_may_touch_the_hand(model, right_ik):
+    can = Obstacle.cylinder("can", 0.033, 0.122, (0.42, -0.12, 0.811))
+    closed = model.hand_q("right", "side_grasp")
+    target = Target.axis_aligned([0.42, -0.12, 0.811], [0, 1, 0], [0, 0, -1])
+    check = check_target(right_ik, target, closed, [TABLE, can], touch_ok=["can"])
+    assert check.feasibility.ok and check.ik.converged
+    strict = check_configuration(model, check.ik.q, [TABLE, can])
+    assert strict.violations and {v.other for v in strict.violations} == {"can"}
+    assert {v.subject for v in strict.violations} <= set(model.profile.hands["right"].contact_links)
+
+
+def test_path_through_an_obstacle_is_caught_midway(model):
+    """Both ends are clear; a ball sits where the hand passes halfway along the second segment."""
+    a = model.q_from_dict({"r_shoulder_pitch": -1.4, "r_shoulder_roll": -0.5, "r_elbow": 0.4})
+    a2 = model.q_from_dict({"r_shoulder_pitch": -1.45, "r_shoulder_roll": -0.5, "r_elbow": 0.4})
+    b = model.q_from_dict({"r_shoulder_pitch": -1.4, "r_shoulder_roll": 0.1, "r_elbow": 0.4})
+    ball = Obstacle.sphere("ball", 0.03, model.frame_position((a2 + b) / 2, "r_palm"))
+    scene = [TABLE, ball]
+    assert check_configuration(model, a2, scene).ok and check_configuration(model, b, scene).ok
+    f = check_path(model, [a, a2, b], scene)
+    assert not f.ok
+    assert {v.kind for v in f.violations} == {ViolationKind.SCENE_COLLISION}
+    assert {v.other for v in f.violations} == {"ball"}
+    assert "r_palm" in {v.subject for v in f.violations}
+    first = min(v.at for v in f.violations)
+    assert 1.2 < first < 1.5  # inside the second segment, before its middle
+    keys = [(v.kind, v.subject, v.other) for v in f.violations]
+    assert len(keys) == len(set(keys))  # reported once each
+
+
+def test_path_of_one_waypoint_and_bad_resolution(model):
+    assert check_path(model, [model.home_q()]).ok
+    with pytest.raises(ValueError):
+        check_path(model, [model.home_q()], resolution_rad=0.0)
