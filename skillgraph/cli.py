@@ -141,37 +141,94 @@ def _dry_run(graph_file: Path, state_file: Optional[Path], as_json: bool, execut
         out.print(f"dry run: {result['report']['outcome']}")
 
 
+SeedOpt = Annotated[int, typer.Option(help="Fixes the scene layout, and so the whole run.")]
+RobotOpt = Annotated[str, typer.Option(help="A registered robot or a path to profile.toml.")]
+SceneOpt = Annotated[str, typer.Option(help="Scene: bar or pour.")]
+PickOpt = Annotated[Optional[str], typer.Option(help="Which object, when the request is ambiguous.")]
+PlannerOpt = Annotated[str, typer.Option(help="A registered planner.")]
+
+
+def _print_plan(plan) -> None:
+    from skillgraph.render import tree
+
+    out.print(f"[bold]plan[/] ({plan.planner}, confidence {plan.confidence:.2f}):")
+    for i, t in enumerate(plan.trace, 1):
+        out.print(f"  {i}. {t.step}: {t.detail}", markup=False, highlight=False)
+    out.print(tree(plan.graph), markup=False, highlight=False)
+
+
 @app.command("plan")
 def plan_cmd(
     instruction: Annotated[str, typer.Argument(help='The request, e.g. "I want Fanta".')],
     graph: Annotated[Optional[Path], typer.Option(help="Plan from a graph JSON file instead of a planner.")] = None,
-    state: Annotated[Optional[Path], typer.Option(help="Initial state as JSON [[Pred, args...], ...].")] = None,
-    dry_run: Annotated[bool, typer.Option("--dry-run", help="Plan only; no motion.")] = True,
+    state: Annotated[Optional[Path], typer.Option(help="Initial state for --graph, as JSON.")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Plan only; no motion (always true here).")] = True,
+    robot: RobotOpt = "humanoid",
+    scene: SceneOpt = "bar",
+    seed: SeedOpt = 0,
+    pick: PickOpt = None,
+    planner: PlannerOpt = "rule_based",
     as_json: JsonOpt = False,
 ) -> None:
-    """Plan a request: the graph and the reasoning trace, validated, with no motion."""
-    if graph is None:
-        raise SkillGraphError(
-            "planning from a camera frame needs a perception planner; none is registered yet "
-            f"(planners: {', '.join(registry.planners.names()) or 'none'}); pass --graph FILE"
-        )
-    _dry_run(graph, state, as_json, execute=False)
+    """Plan a request from the robot's camera frame: graph + reasoning trace, validated, no motion."""
+    if graph is not None:
+        _dry_run(graph, state, as_json, execute=False)
+        return
+    from skillgraph.pipeline import RunOptions, plan_request
+
+    plan, final = plan_request(RunOptions(instruction=instruction, robot=robot, scene=scene, seed=seed,
+                                          pick=pick, planner=planner))
+    if as_json:
+        _print_json({**plan.to_dict(), "expected_state": final.to_json()})
+        return
+    _print_plan(plan)
 
 
 @app.command("run")
 def run_cmd(
     instruction: Annotated[str, typer.Argument(help='The request, e.g. "I want Fanta".')],
-    graph: Annotated[Optional[Path], typer.Option(help="Run a graph JSON file instead of planning.")] = None,
-    state: Annotated[Optional[Path], typer.Option(help="Initial state for --dry-run, as JSON.")] = None,
-    dry_run: Annotated[bool, typer.Option("--dry-run", help="Execute on a symbolic world (no robot).")] = False,
+    robot: RobotOpt = "humanoid",
+    scene: SceneOpt = "bar",
+    seed: SeedOpt = 0,
+    policy: Annotated[str, typer.Option(help="Who proposes key poses: expert (scripted) or rasnet.")] = "expert",
+    planner: PlannerOpt = "rule_based",
+    pick: PickOpt = None,
+    gui: Annotated[bool, typer.Option("--gui", help="Open the PyBullet window.")] = False,
+    record: Annotated[Optional[Path], typer.Option(help="Folder for frames, a GIF, plan and report.")] = None,
+    graph: Annotated[Optional[Path], typer.Option(help="With --dry-run: run this graph JSON file.")] = None,
+    state: Annotated[Optional[Path], typer.Option(help="With --dry-run: the initial state, as JSON.")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Execute --graph on a symbolic world.")] = False,
     as_json: JsonOpt = False,
 ) -> None:
-    """Observe, plan, check, execute, verify and report."""
-    if not dry_run:
-        raise SkillGraphError("no simulated robot world is installed yet; use --dry-run --graph FILE")
-    if graph is None:
-        raise SkillGraphError("--dry-run needs --graph FILE until a perception planner exists")
-    _dry_run(graph, state, as_json, execute=True)
+    """Observe, plan, check, execute, verify and report, in simulation."""
+    if dry_run:
+        if graph is None:
+            raise SkillGraphError("--dry-run runs a graph file on a symbolic world; pass --graph FILE")
+        _dry_run(graph, state, as_json, execute=True)
+        return
+    from skillgraph.pipeline import RunOptions, run_request
+
+    opts = RunOptions(instruction=instruction, robot=robot, scene=scene, seed=seed, policy=policy,
+                      planner=planner, pick=pick, gui=gui, record=record)
+    quiet = as_json
+    events = None if quiet else (lambda s: out.print(f"  · {s}", markup=False, highlight=False))
+    if not quiet:
+        out.print(f"[bold]{instruction}[/] — robot {robot}, scene {scene}, seed {seed}, policy {policy}")
+    result = run_request(opts, on_event=events, on_plan=None if quiet else _print_plan)
+    if as_json:
+        _print_json(result.to_dict())
+        return
+    rep = result.report
+    t = Table(title=f"outcome: {rep.outcome}")
+    for col in ("node", "ran", "status", "attempts", "seconds"):
+        t.add_column(col)
+    for n in rep.nodes:
+        t.add_row(n.id, n.invocation, n.status, str(len(n.attempts)), f"{n.seconds:.1f}")
+    out.print(t)
+    out.print("stages: " + ", ".join(f"{k} {v:.2f} s" for k, v in rep.timings.items())
+              + f"; simulated {rep.extra.get('sim_seconds', 0):.1f} s")
+    if record:
+        out.print(f"recorded to {record}/ (observation.png, frames/, run.gif, graph.png, plan.json, report.json)")
 
 
 def main() -> None:

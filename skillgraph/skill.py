@@ -56,8 +56,10 @@ class Skill(ABC):
     Params: ClassVar[type[SkillParams]] = SkillParams
     # Capabilities the robot profile must list (e.g. "dexterous_hand").
     requires: ClassVar[frozenset[str]] = frozenset()
-    # Hand posture (a key of the profile's hand postures) the skill closes the hand to, if any.
+    # Hand posture (a key of the profile's hand postures) the skill closes the hand to, if any,
+    # and the pre-shape it opens to before approaching (default: "open").
     posture: ClassVar[str | None] = None
+    preshape: ClassVar[str | None] = None
     # Name of the learned policy checkpoint for this skill, if it has one.
     checkpoint: ClassVar[str | None] = None
     # How a world carries it out: a motion template name that worlds register handlers for.

@@ -1,6 +1,6 @@
 """Deliver: carry a held object to a recipient (the human hand) and release it there."""
 
-from skillgraph import Arm, Delivered, Effects, HandEmpty, Holding, Lifted, Present, Skill, SkillParams
+from skillgraph import Arm, Delivered, Effects, HandEmpty, Holding, Present, Skill, SkillParams
 
 
 class DeliverParams(SkillParams):
@@ -22,5 +22,5 @@ class Deliver(Skill):
     def effects(self, p: DeliverParams):
         return Effects(
             add=[Delivered(p.obj, p.to), HandEmpty(p.arm)],
-            delete=[Holding(p.arm, p.obj), Lifted(p.obj)],
+            delete=[Holding(p.arm, p.obj)],
         )

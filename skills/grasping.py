@@ -58,6 +58,7 @@ class SideGrasp(_Grasp):
     shape = "cylindrical"
     upright = True
     posture = "side_grasp"
+    preshape = "side_open"
     checkpoint = "side_grasp"
 
 
@@ -66,6 +67,7 @@ class LiftUp(_Grasp):
     description = "Grasp from above: for crushed objects and for objects whose side is blocked."
     approach = "top"
     posture = "lift_up"
+    preshape = "top_open"
     checkpoint = "lift_up"
 
 
@@ -75,4 +77,5 @@ class TopPinch(_Grasp):
     approach = "top"
     shape = "thin_flat"
     posture = "top_pinch"
+    preshape = "pinch_open"
     checkpoint = "top_pinch"

@@ -197,7 +197,7 @@ SCENES: dict[str, SceneSpec] = {
         objects=[
             "fanta",
             "sprite",
-            "squashed_coke",
+            ObjectEntry(item="squashed_coke", name="coke"),
             "tissue",
             "hand",
             "box",

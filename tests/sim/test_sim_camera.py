@@ -130,4 +130,4 @@ def test_the_humanoid_head_camera_sees_the_bar():
         cam = mounted_camera(sim, robot, profile.cameras["head"], resolution=(320, 240))
         assert cam.pose[2, 2] < -0.3  # looking down at the table
         boxes = bounding_boxes(cam.render(sim, segmentation=True), scene.bodies, min_pixels=20)
-        assert {"fanta", "sprite", "squashed_coke", "tissue"} <= set(boxes)
+        assert {"fanta", "sprite", "coke", "tissue"} <= set(boxes)

@@ -43,7 +43,7 @@ def test_bar_layout(workspace, seed):
     with SimClient() as sim:
         scene = build_scene(sim, "bar", workspace, seed)
         names = scene.names()
-        assert {"fanta", "sprite", "squashed_coke", "tissue", "hand", "box"} <= set(names)
+        assert {"fanta", "sprite", "coke", "tissue", "hand", "box"} <= set(names)
         table_top = scene.table_height_m
         fps = []
         for name in names:
@@ -60,9 +60,9 @@ def test_bar_layout(workspace, seed):
         for can in ("fanta", "sprite"):
             axis = quat_to_matrix(scene.pose(can).orientation)[:, 2]
             assert axis[2] > math.cos(math.radians(3)), can  # upright
-        coke = scene["squashed_coke"].model
+        coke = scene["coke"].model
         assert isinstance(coke, SquashedCan)
-        pts = coke._geometry[1] @ scene.pose("squashed_coke").rotation().T
+        pts = coke._geometry[1] @ scene.pose("coke").rotation().T
         assert np.ptp(pts[:, 2]) < 0.045  # flat, lying on its side
         hand = scene.pose("hand").position
         assert hand[2] == pytest.approx(table_top + 0.15)

@@ -1,0 +1,170 @@
+"""The scripted expert: key poses for every built-in motion from privileged object poses.
+
+It is the demonstrator the learned policies are trained from, so it searches: for each skill it
+builds a small set of candidate end-effector poses around the object (approach directions, hand
+roll), solves IK for each from the current configuration, and keeps the first whose key pose,
+pre-pose and path are feasible. Candidates are ordered, never sampled, so a seed fixes the result.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import numpy as np
+
+from skillgraph.errors import InfeasibleError
+from skillgraph.kinematics.ik import ArmIK, Target
+from skillgraph.sim.motion import KeyPose
+from skillgraph.sim.pose import quat_to_matrix
+
+
+def _frame(z: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Rotation with the given z axis and y as close as possible to ``y``."""
+    z = z / np.linalg.norm(z)
+    x = np.cross(y, z)
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def _pose(rot: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, :3], t[:3, 3] = rot, pos
+    return t
+
+
+class ExpertPolicy:
+    """Key poses from the simulator's ground truth (object poses and sizes)."""
+
+    name = "expert"
+
+    def __init__(self) -> None:
+        self._ik: dict[tuple[str, str], ArmIK] = {}
+
+    def ik(self, world, arm: str, frame: str | None = None) -> ArmIK:
+        key = (arm, frame or "")
+        if key not in self._ik:
+            self._ik[key] = ArmIK(world.model, arm, frame=frame)
+        return self._ik[key]
+
+    # -- candidates --------------------------------------------------------------------------
+
+    def grasp_candidates(self, skill, params, world) -> Iterator[tuple[str | None, np.ndarray]]:
+        """(IK frame, 4x4 target pose) candidates for a grasp of ``params.obj``."""
+        sc = world.scene
+        obj = params.obj
+        pose = sc.pose(obj)
+        centre = np.array(pose.position)
+        corners = sc.box_corners(obj)
+        top_z, bottom_z = corners[:, 2].max(), corners[:, 2].min()
+        approach = getattr(skill, "approach", "side")
+        shoulder = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].joints[0])[:3, 3]
+        if approach == "side":
+            # Thumb up, palm facing the can; the comfortable approach comes from outside, the palm
+            # 60 deg inward of the shoulder-to-can line; then 15 deg steps either way.
+            sign = 1.0 if params.arm == "right" else -1.0
+            height = bottom_z + min(0.061, 0.5 * (top_z - bottom_z))
+            nominal = math.atan2(centre[1] - shoulder[1], centre[0] - shoulder[0]) + sign * math.radians(60)
+            y_axis = np.array([0.0, 0.0, -sign])
+            for k in sorted(range(-12, 12), key=abs):
+                a = nominal + math.radians(15 * k)
+                z = np.array([math.cos(a), math.sin(a), 0.0])
+                rot = np.column_stack([np.cross(y_axis, z), y_axis, z])
+                yield None, _pose(rot, np.r_[centre[:2], height])
+        elif skill.posture == "top_pinch":
+            # thumb and index straddle the object's narrow side at the pinch frame
+            axes = quat_to_matrix(pose.orientation)
+            size = corners.max(axis=0) - corners.min(axis=0)
+            narrow = axes[:, 0] if np.ptp(corners @ axes[:, 0]) <= np.ptp(corners @ axes[:, 1]) else axes[:, 1]
+            del size
+            frame = world.profile.arms[params.arm].ee_frame.replace("grasp", "pinch")
+            for flip in (1.0, -1.0):
+                for tilt in (0.0,):
+                    y = np.array([narrow[0], narrow[1], 0.0]) * flip
+                    yield frame, _pose(_frame(np.array([0.0, 0.0, -1.0]), y), np.r_[centre[:2], bottom_z + 0.004 + tilt])
+        else:  # top-down power grasp: fingers close across the narrow horizontal dimension
+            axes = quat_to_matrix(pose.orientation)
+            spans = [np.ptp(corners @ axes[:, i]) for i in range(3)]
+            horiz = [i for i in range(3) if abs(axes[2, i]) < 0.7]
+            narrow = min(horiz, key=lambda i: spans[i])
+            x_dir = axes[:, narrow].copy()
+            x_dir[2] = 0.0
+            x_dir /= np.linalg.norm(x_dir)
+            height = 0.5 * (top_z + bottom_z)
+            for flip in (1.0, -1.0):
+                for dyaw in (0.0, 0.4, -0.4):
+                    c, s = math.cos(dyaw), math.sin(dyaw)
+                    xd = np.array([c * x_dir[0] - s * x_dir[1], s * x_dir[0] + c * x_dir[1], 0.0]) * flip
+                    z = np.array([0.0, 0.0, -1.0])
+                    rot = np.stack([xd, np.cross(z, xd), z], axis=1)
+                    yield None, _pose(rot, np.r_[centre[:2], height])
+
+    # -- the policy interface ----------------------------------------------------------------
+
+    def key_pose(self, skill, params, world, check) -> KeyPose:
+        """The first candidate whose key pose the motion's ``check`` accepts.
+
+        Args:
+            check: ``check(arm, frame, target_pose, q_key) -> list[str]`` violations (empty = ok);
+                the motion supplies it, since it knows the pre-pose and the path it will take.
+
+        Raises:
+            InfeasibleError: no candidate is reachable and collision-free, with the reasons.
+        """
+        tried: list[str] = []
+        seed = world.q_full()
+        for frame, target in self._candidates(skill, params, world):
+            if not isinstance(target, Target):
+                target = Target.pose(target)
+            ik = self.ik(world, params.arm, frame)
+            res = ik.solve(target, seed)
+            if not res.converged:
+                tried.append(f"unreachable ({res.position_error_m * 1000:.0f} mm off)")
+                continue
+            problems = check(params.arm, frame, target, res.q)
+            if problems:
+                tried.append(problems[0])
+                continue
+            q_arm = np.array([res.q[world.model.index(j)] for j in world.profile.arms[params.arm].joints])
+            return KeyPose(params.arm, q_arm, self.name, {"frame": frame})
+        reasons = sorted(set(tried), key=tried.index)[:3] or ["no candidate pose"]
+        raise InfeasibleError(f"{skill.name} of {params.obj} with the {params.arm} arm", reasons)
+
+    def _candidates(self, skill, params, world):
+        motion = skill.motion
+        if motion == "grasp":
+            return self.grasp_candidates(skill, params, world)
+        return getattr(self, f"{motion}_candidates")(skill, params, world)
+
+    def deliver_candidates(self, skill, params, world):
+        """The held object just above the human palm, hand kept as it holds the object."""
+        palm = world.handover_pose()
+        if palm is None:
+            raise InfeasibleError(f"deliver {params.obj}", [f"no {params.to!r} in the scene"])
+        ee = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].ee_frame)
+        obj = np.array(world.scene.pose(params.obj).position)
+        corners = world.scene.box_corners(params.obj)
+        below = obj[2] - corners[:, 2].min()  # object centre above its lowest point
+        offset = ee[:3, 3] - obj  # keep the object where it sits in the hand
+        palm_top = palm[:3, 3] + palm[:3, 2] * 0.012
+        for dz in (0.015, 0.03, 0.05):
+            goal_obj = palm_top + np.array([0.0, 0.0, below + dz])
+            for dx, dy in ((0, 0), (0.02, 0), (-0.02, 0), (0, 0.02), (0, -0.02)):
+                # keep the held object's axis as it is; the hand may turn about it
+                yield None, Target.axis_aligned(goal_obj + offset + np.array([dx, dy, 0.0]),
+                                                [0.0, 1.0, 0.0], ee[:3, 1])
+
+    def pour_candidates(self, skill, params, world):
+        """The held bottle's mouth above the cup, still upright (the motion tilts it)."""
+        ee = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].ee_frame)
+        bottle = np.array(world.scene.pose(params.obj).position)
+        cup = np.array(world.scene.pose(params.into).position)
+        cup_top = world.scene.box_corners(params.into)[:, 2].max()
+        offset = ee[:3, 3] - bottle
+        bottle_half = bottle[2] - world.scene.box_corners(params.obj)[:, 2].min()
+        toward = cup[:2] - np.array(world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].joints[0])[:2, 3])
+        toward /= np.linalg.norm(toward)
+        for back in (0.09, 0.07, 0.11):
+            for lift in (0.03, 0.06):
+                goal = np.r_[cup[:2] - toward * back, cup_top + bottle_half + lift]
+                yield None, _pose(ee[:3, :3], goal + offset)

@@ -1,0 +1,397 @@
+"""Motions: how a skill's key pose becomes a checked, smoothed, executed movement in PyBullet.
+
+A policy (the scripted expert, or RASNet-GMM) proposes the skill's key pose: one arm's joint
+configuration (the grasp, the handover, the pour). The motion builds the way there and back
+around it (pre-pose along the palm's approach axis, lift or retreat), solves IK for those,
+checks every configuration and path segment for joint limits, self-collision and scene
+collision **before anything moves** (an infeasible node raises InfeasibleError, which the
+executor treats as a refusal), smooths each segment with ruckig within the profile's limits,
+and plays it at the control rate with position control. Motions are behaviours: ``update()``
+advances one control step and returns RUNNING until the motion ends.
+
+Motions are registered by name (the skill's ``motion``) in :data:`motions`; a package adds its
+own under the ``skillgraph.motions`` entry points.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Generator
+from typing import NamedTuple
+
+import numpy as np
+
+from skillgraph.errors import InfeasibleError
+from skillgraph.registry import Registry
+from skillgraph.skill import Skill, SkillParams
+from skillgraph.world import Behaviour, Status
+
+motions: Registry = Registry("motion", "skillgraph.motions")
+
+
+class KeyPose(NamedTuple):
+    """A policy's proposal for one skill: the arm and its joint configuration at the key pose."""
+
+    arm: str
+    q_arm: np.ndarray  # radians, in the profile's arm joint order
+    source: str  # "expert", "rasnet", ...
+    info: dict = {}
+
+
+class Segment(NamedTuple):
+    """One smoothed piece of a motion, for the report."""
+
+    name: str
+    duration_s: float
+    max_tracking_error_rad: float
+
+
+class MotionBehaviour(Behaviour):
+    """A motion as a generator of control steps; subclasses write ``run()``."""
+
+    def __init__(self, skill: Skill, params: SkillParams, world):
+        super().__init__(skill, params)
+        self.world = world
+        self.segments: list[Segment] = []
+        self.timings: dict[str, float] = {}
+        self._gen: Generator[None, None, Status] | None = None
+
+    def initialise(self) -> None:
+        self._gen = self.run()
+        self.feedback_message = f"{self.skill.describe(self.params)}: planning"
+
+    def update(self) -> Status:
+        try:
+            next(self._gen)
+            return Status.RUNNING
+        except StopIteration as stop:
+            return stop.value or Status.SUCCESS
+
+    def terminate(self, status: Status) -> None:
+        if self._gen is not None:
+            self._gen.close()
+        self._gen = None
+
+    def run(self) -> Generator[None, None, Status]:  # pragma: no cover - abstract
+        raise NotImplementedError
+        yield
+
+    # -- building blocks ------------------------------------------------------------------
+
+    def say(self, text: str) -> None:
+        self.feedback_message = f"{self.skill.describe(self.params)}: {text}"
+
+    def play(self, name: str, waypoints: list[dict[str, float]], scale: float = 1.0):
+        """Smooth joint-space waypoints with ruckig and play them; yields once per control step.
+
+        Args:
+            scale: fraction of the profile's limits (slower near objects).
+        """
+        from skillgraph.kinematics.smoothing import smooth
+
+        w = self.world
+        joints = list(waypoints[0])
+        traj = smooth(w.profile, joints, [[wp[j] for j in joints] for wp in waypoints], scale=scale)
+        worst = 0.0
+        steps_per_sample = max(1, round(1.0 / (w.profile.control_rate_hz * w.client.time_step_s)))
+        for k in range(len(traj.times)):
+            w.robot.command(dict(zip(joints, traj.positions[k], strict=True)))
+            w.step(steps_per_sample)
+            actual = w.robot.q_array(joints)
+            worst = max(worst, float(np.abs(actual - traj.positions[k]).max()))
+            yield
+        self.segments.append(Segment(name, float(traj.duration), worst))
+
+    def hand_to(self, arm: str, posture: str, seconds: float = 0.6, force_scale: float = 1.0):
+        """Move the arm's hand to a named posture over ``seconds`` (linear in joint space)."""
+        w = self.world
+        hand = w.profile.hands[w.profile.arms[arm].hand]
+        start = w.robot.q_array(hand.joints)
+        goal = np.array(hand.postures[posture])
+        n = max(1, round(seconds * w.profile.control_rate_hz))
+        for k in range(1, n + 1):
+            q = start + (goal - start) * k / n
+            w.robot.command(dict(zip(hand.joints, q, strict=True)), force_scale)
+            w.step(max(1, round(1.0 / (w.profile.control_rate_hz * w.client.time_step_s))))
+            yield
+
+    def wait(self, seconds: float):
+        n = max(1, round(seconds * self.world.profile.control_rate_hz))
+        for _ in range(n):
+            self.world.step(max(1, round(1.0 / (self.world.profile.control_rate_hz * self.world.client.time_step_s))))
+            yield
+
+    def arm_dict(self, arm: str, q_full: np.ndarray) -> dict[str, float]:
+        m = self.world.model
+        return {j: float(q_full[m.index(j)]) for j in self.world.profile.arms[arm].joints}
+
+
+def scene_obstacles(world, skip: tuple[str, ...] = ()):
+    """Collision primitives of the table and every object (boxes around their own geometry)."""
+    from skillgraph.kinematics.collision import Obstacle
+
+    sc = world.scene
+    out = []
+    lo, hi = sc.client.getAABB(sc.table_body)
+    top = np.array(hi)
+    out.append(Obstacle.box("table", (hi[0] - lo[0], hi[1] - lo[1], 0.04),
+                            (0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), top[2] - 0.02)))
+    for name in sc.names():
+        if name in skip or sc.kind(name) in ("water", "hand"):
+            continue
+        b_lo, b_hi = sc[name].model.bounds_m
+        pose = sc.pose(name)
+        local_c = 0.5 * (np.array(b_lo) + np.array(b_hi))
+        centre = pose.matrix() @ np.r_[local_c, 1.0]
+        out.append(Obstacle.box(name, tuple(np.array(b_hi) - np.array(b_lo)), tuple(centre[:3]),
+                                tuple(pose.orientation)))
+    return out
+
+
+class _Checks:
+    """Feasibility of a motion's configurations and paths, as one-line reasons."""
+
+    def __init__(self, world, touch: tuple[str, ...] = (), skip: tuple[str, ...] = ()):
+        from skillgraph.kinematics.collision import CollisionChecker
+
+        obstacles = scene_obstacles(world, skip)
+        self.model = world.model
+        self.free = CollisionChecker(world.model, obstacles)
+        self.touch = CollisionChecker(world.model, obstacles, touch_ok=touch) if touch else self.free
+
+    def path(self, qs: list[np.ndarray], touching: bool = False) -> list[str]:
+        from skillgraph.kinematics.feasibility import check_path
+
+        feas = check_path(self.model, qs, checker=self.touch if touching else self.free)
+        return [str(v) for v in feas.violations]
+
+
+def _with_posture(world, q: np.ndarray, arm: str, posture: str) -> np.ndarray:
+    hand = world.profile.hands[world.profile.arms[arm].hand]
+    q = q.copy()
+    for j, v in zip(hand.joints, hand.postures[posture], strict=True):
+        q[world.model.index(j)] = v
+    return q
+
+
+def _continue(world, arm: str, targets, seed: np.ndarray, step_m: float = 0.02):
+    """IK by continuation: follow a straight Cartesian line to each target in ``step_m`` steps,
+    each solve seeded by the last and never restarted, so consecutive configurations stay close
+    (no elbow flips mid-motion). Returns the configuration at the end, or None if it stalls."""
+    from skillgraph.kinematics.ik import ArmIK
+
+    cache = world.__dict__.setdefault("_continuation_ik", {})
+    if arm not in cache:
+        cache[arm] = ArmIK(world.model, arm, restarts=0)
+    ik = cache[arm]
+    q = seed
+    ee = world.profile.arms[arm].ee_frame
+    for target in targets:
+        start = world.model.frame_pose(q, ee)[:3, 3]
+        n = max(1, int(np.ceil(np.linalg.norm(target.position - start) / step_m)))
+        for k in range(1, n + 1):
+            t = type(target)(start + (target.position - start) * k / n, target.rotation,
+                             target.axis_local, target.axis_world)
+            res = ik.solve(t, q)
+            if not res.converged:
+                return None
+            q = res.q
+    return q
+
+
+def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks,
+           seed: int = 0) -> tuple[list[np.ndarray], list[str]]:
+    """Collision-free joint-space waypoints from ``start`` to ``goal``: the straight segment if it
+    is clear, else an RRT-Connect path (a hanging arm swung straight forward would sweep through
+    the table). Returns (waypoints, problems); problems name what blocks the straight segment."""
+    from skillgraph.kinematics.path_planner import plan_path
+
+    problems = checks.path([start, goal])
+    if not problems:
+        return [start, goal], []
+    res = plan_path(world.model, checks.free, start, goal, list(world.profile.arms[arm].joints),
+                    seed=seed)
+    return (res.waypoints, []) if res.ok else ([], problems)
+
+
+def _pose_target(pose: np.ndarray):
+    from skillgraph.kinematics.ik import Target
+
+    return Target.pose(pose)
+
+
+def _upright_target(position: np.ndarray, key_ee: np.ndarray):
+    """Keep the held object's axis (the grasp frame's y) where it was; yaw may change."""
+    from skillgraph.kinematics.ik import Target
+
+    return Target.axis_aligned(position, [0.0, 1.0, 0.0], key_ee[:3, 1])
+
+
+def _ik(policy, world, arm: str, pose: np.ndarray, seed: np.ndarray, frame: str | None = None):
+    return _continue(world, arm, [_pose_target(pose)], seed)
+
+
+class GraspMotion(MotionBehaviour):
+    """Open the hand to the skill's pre-shape, reach a pre-grasp pose 8 cm back along the palm normal, move in, close to
+    the skill's posture, lift 12 cm and hold for a second."""
+
+    approach_m = 0.08
+    lift_m = 0.12
+
+    def run(self):
+        w, p = self.world, self.params
+        arm, posture = p.arm, self.skill.posture or "side_grasp"
+        checks = _Checks(w, touch=(p.obj,))
+        plan: dict[str, np.ndarray] = {}
+        preshape = self.skill.preshape or "open"
+        start = _with_posture(w, w.q_full(), arm, preshape)
+        ee = w.profile.arms[arm].ee_frame
+
+        def check(arm_, frame, target, q_key):
+            q_key = _with_posture(w, q_key, arm, preshape)
+            key_ee = w.model.frame_pose(q_key, ee)
+            pre = key_ee.copy()
+            pre[:3, 3] -= key_ee[:3, 2] * self.approach_m
+            q_pre = _ik(w.policy, w, arm, pre, q_key)
+            if q_pre is None:
+                return ["pre-grasp pose unreachable"]
+            q_lift = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, self.lift_m], key_ee)],
+                               q_key)
+            if q_lift is None:
+                return ["lift pose unreachable"]
+            route, problems = _route(w, arm, start, q_pre, checks)
+            problems = problems + checks.path([q_pre, q_key], touching=True)
+            if problems:
+                return problems
+            plan.update(route=route, key=q_key, lift=_with_posture(w, q_lift, arm, posture))
+            return []
+
+        self.say("choosing the grasp")
+        key = w.policy.key_pose(self.skill, p, w, check)
+        if not plan:  # a learned policy's proposal: check it the same way
+            q = w.q_full()
+            for j, v in zip(w.profile.arms[arm].joints, key.q_arm, strict=True):
+                q[w.model.index(j)] = v
+            problems = check(arm, None, None, q)
+            if problems:
+                raise InfeasibleError(f"{self.skill.name} of {p.obj}", problems[:3])
+        self.say(f"opening the hand to {preshape}")
+        yield from self.hand_to(arm, preshape, 0.4)
+        self.say("reaching the pre-grasp pose")
+        yield from self.play("approach", [self.arm_dict(arm, q) for q in plan["route"]])
+        self.say(f"moving in on the {p.obj}")
+        yield from self.play("insert", [self.arm_dict(arm, plan["route"][-1]), self.arm_dict(arm, plan["key"])],
+                             scale=0.5)
+        self.say(f"closing to {posture}")
+        yield from self.hand_to(arm, posture, 0.8)
+        yield from self.wait(0.3)
+        self.say(f"lifting the {p.obj}")
+        yield from self.play("lift", [self.arm_dict(arm, plan["key"]), self.arm_dict(arm, plan["lift"])],
+                             scale=0.5)
+        self.say("holding")
+        yield from self.wait(1.0)
+        self.say("done")
+        return Status.SUCCESS
+
+
+class DeliverMotion(MotionBehaviour):
+    """Carry the held object above the human palm, lower it onto the palm, open, retreat."""
+
+    def run(self):
+        w, p = self.world, self.params
+        arm, hand = p.arm, w.profile.arms[p.arm].hand
+        checks = _Checks(w, touch=(p.obj,), skip=(p.obj,))
+        plan: dict[str, np.ndarray] = {}
+        start = w.q_full()
+        ee = w.profile.arms[arm].ee_frame
+
+        def check(arm_, frame, target, q_key):
+            key_ee = w.model.frame_pose(q_key, ee)
+            q_above = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, 0.06], key_ee)], q_key)
+            if q_above is None:
+                return ["pose above the hand unreachable"]
+            route, problems = _route(w, arm, start, q_above, checks)
+            if problems:
+                return problems
+            q_back = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, 0.10], key_ee)], q_key)
+            plan.update(route=route, key=q_key, back=q_back if q_back is not None else q_above)
+            return []
+
+        self.say("finding the handover pose")
+        w.policy.key_pose(self.skill, p, w, check)
+        self.say(f"carrying the {p.obj} to the hand")
+        yield from self.play("carry", [self.arm_dict(arm, q) for q in plan["route"]], scale=0.6)
+        self.say("lowering onto the palm")
+        yield from self.play("lower", [self.arm_dict(arm, plan["route"][-1]), self.arm_dict(arm, plan["key"])],
+                             scale=0.4)
+        self.say("releasing")
+        yield from self.hand_to(arm, "open", 0.6)
+        yield from self.wait(0.3)
+        self.say("retreating")
+        yield from self.play("retreat", [self.arm_dict(arm, plan["key"]), self.arm_dict(arm, plan["back"])],
+                             scale=0.5)
+        yield from self.wait(0.8)
+        del hand
+        self.say("done")
+        return Status.SUCCESS
+
+
+class PourMotion(MotionBehaviour):
+    """Bring the held bottle beside the cup, tilt it until it pours, hold, level it again."""
+
+    tilt_rad = math.radians(115.0)
+
+    def run(self):
+        w, p = self.world, self.params
+        arm = p.arm
+        checks = _Checks(w, touch=(p.obj,), skip=(p.obj,))
+        plan: dict[str, list] = {}
+        start = w.q_full()
+        ee = w.profile.arms[arm].ee_frame
+
+        def check(arm_, frame, target, q_key):
+            key_ee = w.model.frame_pose(q_key, ee)
+            cup = np.array(w.scene.pose(p.into).position)
+            axis = np.cross([0.0, 0.0, 1.0], np.r_[cup[:2] - key_ee[:2, 3], 0.0])
+            axis /= np.linalg.norm(axis)
+            tilts, seed = [], q_key
+            for frac in (0.35, 0.7, 1.0):
+                r = _rotation(axis, self.tilt_rad * frac)
+                pose = key_ee.copy()
+                pose[:3, :3] = r @ key_ee[:3, :3]
+                q = _ik(w.policy, w, arm, pose, seed)
+                if q is None:
+                    return [f"tilt of {math.degrees(self.tilt_rad * frac):.0f} deg unreachable"]
+                tilts.append(q)
+                seed = q
+            problems = checks.path([start, q_key])
+            if problems:
+                return problems
+            plan.update(key=[q_key], tilts=tilts)
+            return []
+
+        self.say("finding the pouring pose")
+        w.policy.key_pose(self.skill, p, w, check)
+        key = plan["key"][0]
+        self.say(f"bringing the {p.obj} to the {p.into}")
+        yield from self.play("approach", [self.arm_dict(arm, start), self.arm_dict(arm, key)])
+        self.say("tilting")
+        yield from self.play("tilt", [self.arm_dict(arm, key)] + [self.arm_dict(arm, q) for q in plan["tilts"]],
+                             scale=0.4)
+        yield from self.wait(2.0)
+        self.say("levelling")
+        yield from self.play("level", [self.arm_dict(arm, plan["tilts"][-1]), self.arm_dict(arm, key)],
+                             scale=0.5)
+        yield from self.wait(0.5)
+        self.say("done")
+        return Status.SUCCESS
+
+
+def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+
+motions.register("grasp", GraspMotion, origin="skillgraph.sim.motion")
+motions.register("deliver", DeliverMotion, origin="skillgraph.sim.motion")
+motions.register("pour", PourMotion, origin="skillgraph.sim.motion")

@@ -1,0 +1,130 @@
+"""Live predicates read from the simulation, never from the plan.
+
+Each reading is physical: contacts between the hand's links and the object, heights above the
+table, distances to the human hand, the water drops inside the cup. The thresholds are the
+success criteria of the scripted expert (lifted >= 5 cm, delivered within 5 cm and released,
+>= 80% of the water in the cup).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel
+
+from skillgraph.predicates import (
+    ApproachClear,
+    Delivered,
+    HandEmpty,
+    Holding,
+    Lifted,
+    OnTable,
+    Poured,
+    Predicate,
+    Present,
+    ShapeIs,
+    State,
+    Upright,
+)
+from skillgraph.sim.pose import quat_to_matrix
+
+# The object kinds the scene catalog knows, and the shape each one really has.
+TRUE_SHAPE = {
+    "can": "cylindrical", "bottle": "cylindrical", "squashed_can": "crushed", "tissue": "thin_flat",
+    "hand": "hand", "cup": "container", "mug": "container", "box": "unknown", "ball": "unknown",
+    "obstacle": "unknown",
+}
+_UPRIGHT_KINDS = {"can", "bottle", "cup", "mug", "box"}
+_GRASPABLE = {"can", "bottle", "squashed_can", "tissue", "cup", "mug", "box", "ball"}
+
+
+class Thresholds(BaseModel):
+    lifted_m: float = 0.05  # object bottom above the table
+    on_table_m: float = 0.01  # object bottom within this of the table surface
+    upright_deg: float = 20.0
+    delivered_m: float = 0.05  # object surface to the human hand, released and off the table
+    poured_fraction: float = 0.8
+    side_clearance_m: float = 0.10  # as the planner's rule; measured on true footprints
+    corridor_half_width_m: float = 0.07
+    corridor_length_m: float = 0.16
+    top_clearance_m: float = 0.05
+
+
+def read_state(world, th: Thresholds) -> State:
+    """Every predicate that holds in ``world`` (a SimWorld) now."""
+    sc, robot = world.scene, world.robot
+    table_z = sc.table_height_m
+    facts: set[Predicate] = set()
+    held: dict[str, str] = {}
+    for arm, spec in world.profile.arms.items():
+        links = world.profile.hands[spec.hand].contact_links or None
+        for name in sc.names():
+            if sc.kind(name) not in _GRASPABLE:
+                continue
+            body = sc.body(name)
+            touching = robot.contacts_with(body, links)
+            lo, _ = sc.aabb(name)
+            off_table = not world.client.getContactPoints(body, sc.table_body)
+            if len(touching) >= 2 and off_table and lo[2] > table_z + th.on_table_m:
+                held[name] = arm
+                facts.add(Holding(arm, name))
+    for arm in world.profile.arms:
+        if arm not in held.values():
+            facts.add(HandEmpty(arm))
+    human = world.human_hand()
+    for name in sc.names():
+        kind = sc.kind(name)
+        facts.add(Present(name))
+        facts.add(ShapeIs(name, TRUE_SHAPE.get(kind, "unknown")))
+        if kind not in _GRASPABLE:
+            continue
+        pose = sc.pose(name)
+        lo, _ = sc.aabb(name)
+        bottom = lo[2] - 0.004  # the AABB carries PyBullet's collision margin
+        if bottom < table_z + th.on_table_m and world.client.getContactPoints(sc.body(name), sc.table_body):
+            facts.add(OnTable(name))
+        if bottom > table_z + th.lifted_m:
+            facts.add(Lifted(name))
+        z_axis = quat_to_matrix(pose.orientation)[:, 2]
+        if kind in _UPRIGHT_KINDS and z_axis[2] > np.cos(np.radians(th.upright_deg)):
+            facts.add(Upright(name))
+        if human is not None and name not in held and OnTable(name) not in facts:
+            near = world.client.getClosestPoints(sc.body(name), sc.body(human), th.delivered_m)
+            if near:
+                facts.add(Delivered(name, human))
+    facts |= _approaches(world, th)
+    for dst in world.water_targets():
+        frac = world.water_fraction_in(dst)
+        if frac >= th.poured_fraction:
+            for src in sc.names("bottle"):
+                facts.add(Poured(src, dst))
+    return State(facts)
+
+
+def _approaches(world, th: Thresholds) -> set[Predicate]:
+    """ApproachClear from the true footprints, with the same geometry the planner uses."""
+    sc = world.scene
+    on_table = [n for n in sc.names() if sc.kind(n) in _GRASPABLE | {"obstacle"}]
+    xy = {n: np.array(sc.pose(n).position[:2]) for n in on_table}
+    out: set[Predicate] = set()
+    for n in on_table:
+        if sc.kind(n) not in _GRASPABLE:
+            continue
+        p = xy[n]
+        toward = -p / max(np.linalg.norm(p), 1e-9)
+        side = top = True
+        for m in on_table:
+            if m == n:
+                continue
+            q = xy[m] - p
+            dist = float(np.linalg.norm(q))
+            along = float(q @ toward)
+            across = abs(float(q[0] * toward[1] - q[1] * toward[0]))
+            if dist < th.side_clearance_m or (0 < along < th.corridor_length_m and across < th.corridor_half_width_m):
+                side = False
+            if dist < th.top_clearance_m:
+                top = False
+        if side:
+            out.add(ApproachClear(n, "side"))
+        if top:
+            out.add(ApproachClear(n, "top"))
+    return out

@@ -1,0 +1,101 @@
+"""A robot profile's URDF as a PyBullet body: joint and link maps, state, position control.
+
+Joints are addressed by their URDF names. Commands go through PyBullet's position controller with
+each joint's URDF effort limit as its maximum force, so a closing hand squeezes with bounded force
+and stops on contact instead of driving through the object.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from skillgraph.errors import UnknownNameError
+from skillgraph.robot import RobotProfile
+from skillgraph.sim.client import SimClient
+from skillgraph.sim.pose import Pose
+
+
+class RobotBody:
+    """The profile's robot, loaded fixed-base at the profile's base placement.
+
+    Args:
+        client: the world to load into.
+        profile: a validated robot profile.
+    """
+
+    def __init__(self, client: SimClient, profile: RobotProfile):
+        self.client, self.profile = client, profile
+        base = Pose.from_placement(profile.base)
+        flags = client.URDF_USE_INERTIA_FROM_FILE
+        self.id = client.loadURDF(str(profile.urdf), basePosition=base.position,
+                                  baseOrientation=base.orientation, useFixedBase=True, flags=flags)
+        self.joint_index: dict[str, int] = {}
+        self.link_index: dict[str, int] = {client.getBodyInfo(self.id)[0].decode(): -1}
+        self.max_force: dict[str, float] = {}
+        self.max_velocity: dict[str, float] = {}
+        for j in range(client.getNumJoints(self.id)):
+            info = client.getJointInfo(self.id, j)
+            name, kind, link = info[1].decode(), info[2], info[12].decode()
+            self.link_index[link] = j
+            if kind in (client.JOINT_REVOLUTE, client.JOINT_PRISMATIC):
+                self.joint_index[name] = j
+                self.max_force[name] = float(info[10]) if info[10] > 0 else 50.0
+                self.max_velocity[name] = float(info[11]) if info[11] > 0 else 3.0
+        # Default motors off their velocity mode so joints hold position from the start.
+        self.reset(self.home())
+
+    def home(self) -> dict[str, float]:
+        return {j: float(self.profile.home.get(j, 0.0)) for j in self.joint_index}
+
+    def _idx(self, joint: str) -> int:
+        try:
+            return self.joint_index[joint]
+        except KeyError:
+            raise UnknownNameError("joint", joint, self.joint_index) from None
+
+    def link(self, name: str) -> int:
+        try:
+            return self.link_index[name]
+        except KeyError:
+            raise UnknownNameError("link", name, self.link_index) from None
+
+    def reset(self, q: Mapping[str, float]) -> None:
+        """Teleport joints (no dynamics) and hold them there."""
+        for j, v in q.items():
+            self.client.resetJointState(self.id, self._idx(j), float(v), 0.0)
+        self.command(q)
+
+    def q(self, joints: list[str] | None = None) -> dict[str, float]:
+        names = joints or list(self.joint_index)
+        states = self.client.getJointStates(self.id, [self._idx(j) for j in names])
+        return {j: float(s[0]) for j, s in zip(names, states, strict=True)}
+
+    def q_array(self, joints: list[str]) -> np.ndarray:
+        return np.array(list(self.q(joints).values()))
+
+    def command(self, q: Mapping[str, float], force_scale: float = 1.0) -> None:
+        """Position targets for some joints (the others keep their last targets)."""
+        names = list(q)
+        idx = [self._idx(j) for j in names]
+        self.client.setJointMotorControlArray(
+            self.id, idx, self.client.POSITION_CONTROL,
+            targetPositions=[float(q[j]) for j in names],
+            forces=[self.max_force[j] * force_scale for j in names],
+            positionGains=[0.3] * len(names),
+        )
+
+    def link_pose(self, link: str) -> np.ndarray:
+        i = self.link(link)
+        if i == -1:
+            pos, orn = self.client.getBasePositionAndOrientation(self.id)
+            return Pose(tuple(pos), tuple(orn)).matrix()
+        s = self.client.getLinkState(self.id, i, computeForwardKinematics=1)
+        return Pose(tuple(s[4]), tuple(s[5])).matrix()
+
+    def contacts_with(self, body: int, links: list[str] | None = None) -> set[str]:
+        """Names of this robot's links touching ``body`` (optionally only among ``links``)."""
+        names = {v: k for k, v in self.link_index.items()}
+        touching = {names[c[3]] for c in self.client.getContactPoints(self.id, body)}
+        return touching & set(links) if links else touching
