@@ -53,6 +53,7 @@ class RuleBasedConfig(BaseModel):
     corridor_half_width_m: float = 0.07  # the hand's path from the robot side
     corridor_length_m: float = 0.16
     top_clearance_m: float = 0.05  # free radius a top-down grasp needs
+    shared_reach_m: float = 0.10  # |y| of the middle strip both arms reach
 
 
 class Seen(BaseModel):
@@ -103,7 +104,8 @@ class RuleBasedPlanner(Planner):
             if request.goal == "deliver" and Delivered(target.entry.name, request.recipient) in state:
                 trace.append(TraceStep(step="skip", detail=f"{target.entry.name} was already delivered"))
                 continue
-            prev = self._fetch(g, prev, target, seen, observation, context, trace)
+            prev = self._fetch(g, prev, target, seen, observation, context, trace,
+                               deliver=request.goal == "deliver")
             obj = target.entry.name
             arm = self._holding_arm(g, prev, obj)
             if request.goal == "deliver":
@@ -159,8 +161,17 @@ class RuleBasedPlanner(Planner):
                                data={"object": best.entry.name, "box": list(best.box)}))
         return best
 
+    @staticmethod
+    def _recipient_y(hand: Seen | None, obs) -> float | None:
+        """Which side the recipient is on: the y of the ray through its centre at the table."""
+        if hand is None or obs.camera_model is None or obs.table_z is None:
+            return None
+        x1, y1, x2, y2 = hand.box
+        p = obs.camera_model.on_plane((x1 + x2) / 2, (y1 + y2) / 2, obs.table_z)
+        return None if p is None else float(p[1])
+
     def _fetch(self, g: SkillGraph, prev: str | None, target: Seen, seen: list[Seen], obs,
-               context: PlanningContext, trace: list[TraceStep]) -> str | None:
+               context: PlanningContext, trace: list[TraceStep], deliver: bool = False) -> str | None:
         """Add the grasp node for ``target`` (unless already held); return the last node id."""
         obj = target.entry.name
         held = [p for p in context.state if isinstance(p, Holding) and p.obj == obj]
@@ -179,7 +190,9 @@ class RuleBasedPlanner(Planner):
                                      "height_m": desc.height_m, "width_m": desc.width_m}))
         side, top, why = self._approaches(target, desc, seen)
         trace.append(TraceStep(step="approach", detail=why, data={"side": side, "top": top}))
-        arm = self._choose_arm(desc, context.state, g)
+        hand = next((s for s in seen if s.entry.recipient), None)
+        recipient_y = self._recipient_y(hand, obs) if deliver else None
+        arm = self._choose_arm(desc, context.state, g, recipient_y)
         facts = self._perceived(obj, desc, verdict.shape, side, top, arm, context.state, g)
         excluded = {f.invocation.skill for f in context.failed if f.invocation.params.get("obj") == obj}
         ranked = self._rank(obj, arm, facts, verdict.confidence, excluded)
@@ -221,10 +234,13 @@ class RuleBasedPlanner(Planner):
         why += "; top " + ("blocked by " + ", ".join(top_block) if top_block else "clear")
         return not side_block, not top_block, why
 
-    @staticmethod
-    def _choose_arm(desc, state: State, g: SkillGraph) -> str:
+    def _choose_arm(self, desc, state: State, g: SkillGraph, recipient_y: float | None = None) -> str:
+        """The arm on the object's side; for a delivery, the arm on the recipient's side as long as
+        the object is within ``shared_reach_m`` of the middle (both arms reach there)."""
         y = desc.foot_xy_m[1] if desc.on_table else 0.0
         arm = "right" if y <= 0 else "left"
+        if recipient_y is not None and abs(y) <= self.config.shared_reach_m:
+            arm = "right" if recipient_y <= 0 else "left"
         if state and HandEmpty(arm) not in state and any(isinstance(p, HandEmpty) for p in state):
             arm = "left" if arm == "right" else "right"
         return arm

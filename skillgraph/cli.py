@@ -231,6 +231,67 @@ def run_cmd(
         out.print(f"recorded to {record}/ (observation.png, frames/, run.gif, graph.png, plan.json, report.json)")
 
 
+bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks that print tables.")
+app.add_typer(bench_app, name="bench")
+
+
+@bench_app.command("expert")
+def bench_expert_cmd(
+    trials: Annotated[int, typer.Option(help="Seeded trials per (skill, object).")] = 100,
+    case: Annotated[Optional[list[str]], typer.Option(help="Only these cases (prefix match).")] = None,
+    first_seed: Annotated[int, typer.Option(help="Seeds run from here.")] = 1000,
+    workers: Annotated[int, typer.Option(help="Processes.")] = 2,
+    robot: RobotOpt = "humanoid",
+    as_json: JsonOpt = False,
+) -> None:
+    """Scripted-expert success per (skill, object) over seeded randomized scenes."""
+    from rich.progress import Progress
+
+    from skillgraph.bench import CASES, bench_expert, summarize
+
+    cases = [c for c in CASES if not case or any(c.name.startswith(p) for p in case)]
+    if not cases:
+        raise SkillGraphError(f"no case matches {case}; cases: {', '.join(c.name for c in CASES)}")
+    with Progress(console=err, transient=True, disable=as_json) as bar:
+        task = bar.add_task("expert trials", total=len(cases) * trials)
+        results = bench_expert(cases, trials, first_seed, workers, robot,
+                               progress=lambda t: bar.advance(task))
+    rows = summarize(results)
+    if as_json:
+        _print_json({"rows": rows, "trials": [t._asdict() for t in results]})
+        return
+    t = Table(title=f"scripted expert, {trials} seeded trials each (seeds {first_seed}..{first_seed + trials - 1})")
+    for col in ("case", "success", "rate", "mean wall s", "most common failure"):
+        t.add_column(col)
+    for r in rows:
+        t.add_row(r["case"], f"{r['success']}/{r['scored']}", f"{r['rate']:.1%}", f"{r['wall_s']:.1f}",
+                  r["top_failure"])
+    out.print(t)
+
+
+@bench_app.command("speed")
+def bench_speed_cmd(
+    repeats: Annotated[int, typer.Option(help="Repeats per timing (median).")] = 5,
+    runs: Annotated[int, typer.Option(help="Whole seeded runs of 'I want Fanta' to time.")] = 3,
+    robot: RobotOpt = "humanoid",
+    as_json: JsonOpt = False,
+) -> None:
+    """Per-stage timings, each beside a baseline measured in the same process."""
+    from skillgraph.bench import bench_run, bench_speed
+
+    rows = bench_speed(repeats, robot) + [bench_run("I want Fanta", range(runs), robot)]
+    if as_json:
+        _print_json(rows)
+        return
+    t = Table(title="speed (median)")
+    for col in ("stage", "seconds", "baseline", "baseline s", "ratio", "note"):
+        t.add_column(col)
+    for r in rows:
+        t.add_row(r["stage"], f"{r['seconds']:.4g}", r["baseline"], f"{r['baseline_s']:.4g}",
+                  f"{r['seconds'] / r['baseline_s']:.2f}x", r.get("note", ""))
+    out.print(t)
+
+
 def main() -> None:
     try:
         app(standalone_mode=False)

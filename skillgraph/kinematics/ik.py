@@ -201,7 +201,11 @@ class ArmIK:
         it, err, prev = 0, (math.inf, math.inf), math.inf
         try:
             for it in range(1, self.max_iterations + self._POLISH + 1):
-                self.solver.solve(True)
+                try:
+                    self.solver.solve(True)
+                except RuntimeError:  # placo's QP can fail (NaN) near singularities: no solution
+                    err = (math.inf, math.inf)
+                    break
                 self.robot.update_kinematics()
                 err = target.errors(pin.SE3(self.robot.get_T_world_frame(self.ee_frame)))
                 if self._ok(err):

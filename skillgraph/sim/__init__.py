@@ -4,6 +4,8 @@ Everything here takes an explicit :class:`SimClient`; no module touches PyBullet
 so several worlds can run in one process. Units: metres, kilograms, seconds, radians.
 """
 
+from skillgraph.sim import _quiet  # noqa: F401  (first: pybullet's import banner goes to /dev/null)
+
 from skillgraph.sim.camera import (
     Camera,
     Frame,

@@ -55,8 +55,11 @@ class SimClient:
             raise ValueError(f"time_step_s must be in (0, 0.05] s, got {time_step_s}")
         if solver_iterations < 1:
             raise ValueError(f"solver_iterations must be >= 1, got {solver_iterations}")
+        from skillgraph.sim._quiet import quiet_fds
+
         mode = pybullet.GUI if gui else pybullet.DIRECT
-        cid = pybullet.connect(mode)
+        with quiet_fds():
+            cid = pybullet.connect(mode)
         if cid < 0:
             what = "the GUI (is there a display?)" if gui else "a DIRECT client"
             raise BackendError(f"PyBullet could not start {what}")

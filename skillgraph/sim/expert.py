@@ -72,32 +72,44 @@ class ExpertPolicy:
                 rot = np.column_stack([np.cross(y_axis, z), y_axis, z])
                 yield None, _pose(rot, np.r_[centre[:2], height])
         elif skill.posture == "top_pinch":
-            # thumb and index straddle the object's narrow side at the pinch frame
-            axes = quat_to_matrix(pose.orientation)
-            size = corners.max(axis=0) - corners.min(axis=0)
-            narrow = axes[:, 0] if np.ptp(corners @ axes[:, 0]) <= np.ptp(corners @ axes[:, 1]) else axes[:, 1]
-            del size
+            # thumb and index close across one of the object's horizontal sides, at mid-height
             frame = world.profile.arms[params.arm].ee_frame.replace("grasp", "pinch")
-            for flip in (1.0, -1.0):
-                for tilt in (0.0,):
-                    y = np.array([narrow[0], narrow[1], 0.0]) * flip
-                    yield frame, _pose(_frame(np.array([0.0, 0.0, -1.0]), y), np.r_[centre[:2], bottom_z + 0.004 + tilt])
-        else:  # top-down power grasp: fingers close across the narrow horizontal dimension
+            for rot in self._top_rotations(world, params.arm, pose, corners, pinch=True):
+                for dz in (0.0, 0.004, 0.008):  # the lowest height whose fingertips clear the table
+                    yield frame, _pose(rot, np.r_[centre[:2], 0.5 * (top_z + bottom_z) + dz])
+        else:  # top-down power grasp of a low, roughly round object: the hand's yaw is free
+            for rot in self._top_rotations(world, params.arm, pose, corners, pinch=False):
+                for dz in (0.0, 0.008, 0.016, 0.024):
+                    yield None, _pose(rot, np.r_[centre[:2], 0.5 * (top_z + bottom_z) + dz])
+
+    @staticmethod
+    def _top_rotations(world, arm: str, pose, corners, pinch: bool):
+        """Palm-down hand rotations, tilted up to 20 deg about the fingers' axis.
+
+        A 6-DoF arm can only point a palm-down hand within a window of yaws, so: for a pinch,
+        the fingers' axis runs along either horizontal side of the object, either way round; for
+        a power grasp, every yaw in 15 deg steps from the comfortable one (40 deg across the
+        shoulder-to-object line, toward the body's middle).
+        """
+        sign = 1.0 if arm == "right" else -1.0
+        centre = np.array(pose.position)
+        shoulder = world.model.frame_pose(world.q_full(), world.profile.arms[arm].joints[0])[:3, 3]
+        comfy = math.atan2(centre[1] - shoulder[1], centre[0] - shoulder[0]) + sign * math.radians(40)
+        if pinch:
             axes = quat_to_matrix(pose.orientation)
-            spans = [np.ptp(corners @ axes[:, i]) for i in range(3)]
-            horiz = [i for i in range(3) if abs(axes[2, i]) < 0.7]
-            narrow = min(horiz, key=lambda i: spans[i])
-            x_dir = axes[:, narrow].copy()
-            x_dir[2] = 0.0
-            x_dir /= np.linalg.norm(x_dir)
-            height = 0.5 * (top_z + bottom_z)
-            for flip in (1.0, -1.0):
-                for dyaw in (0.0, 0.4, -0.4):
-                    c, s = math.cos(dyaw), math.sin(dyaw)
-                    xd = np.array([c * x_dir[0] - s * x_dir[1], s * x_dir[0] + c * x_dir[1], 0.0]) * flip
-                    z = np.array([0.0, 0.0, -1.0])
-                    rot = np.stack([xd, np.cross(z, xd), z], axis=1)
-                    yield None, _pose(rot, np.r_[centre[:2], height])
+            horiz = [axes[:, i] for i in range(3) if abs(axes[2, i]) < 0.7]
+            yaws = [math.atan2(a[1], a[0]) + flip for a in horiz for flip in (0.0, math.pi)]
+            yaws.sort(key=lambda y: abs(math.remainder(y - comfy, 2 * math.pi)))
+        else:
+            yaws = [comfy + math.radians(15 * k) for k in sorted(range(-12, 12), key=abs)]
+        z = np.array([0.0, 0.0, -1.0])
+        for yaw in yaws:
+            x = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+            rot = np.column_stack([x, np.cross(z, x), z])
+            for tilt in (0.0, 10.0, -10.0, 20.0, -20.0):
+                t = math.radians(tilt)
+                rx = np.array([[1, 0, 0], [0, math.cos(t), -math.sin(t)], [0, math.sin(t), math.cos(t)]])
+                yield rot @ rx
 
     # -- the policy interface ----------------------------------------------------------------
 

@@ -137,7 +137,11 @@ def scene_obstacles(world, skip: tuple[str, ...] = ()):
     out.append(Obstacle.box("table", (hi[0] - lo[0], hi[1] - lo[1], 0.04),
                             (0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), top[2] - 0.02)))
     for name in sc.names():
-        if name in skip or sc.kind(name) in ("water", "hand"):
+        if name in skip or sc.kind(name) == "water":
+            continue
+        parts = getattr(sc[name].model, "_parts", None)
+        if parts:  # compound objects (the human hand): one primitive per part
+            out += _part_obstacles(name, parts, sc.pose(name).matrix())
             continue
         b_lo, b_hi = sc[name].model.bounds_m
         pose = sc.pose(name)
@@ -148,12 +152,34 @@ def scene_obstacles(world, skip: tuple[str, ...] = ()):
     return out
 
 
+def _part_obstacles(name: str, parts, world_from_obj: np.ndarray):
+    """Boxes stay boxes; capsules become cylinders as long as the capsule (caps included)."""
+    from skillgraph.kinematics.collision import Obstacle
+    from skillgraph.sim.pose import matrix_to_quat, quat_to_matrix
+
+    out = []
+    for i, p in enumerate(parts):
+        local = np.eye(4)
+        local[:3, :3], local[:3, 3] = quat_to_matrix(p.orientation), p.position
+        pose = world_from_obj @ local
+        quat = matrix_to_quat(pose[:3, :3])
+        if p.radius == 0.0:
+            out.append(Obstacle.box(f"{name}:{i}", tuple(2 * np.array(p.half_extents)), pose[:3, 3], quat))
+        elif p.length > 0.0:
+            out.append(Obstacle.cylinder(f"{name}:{i}", p.radius, p.length + 2 * p.radius, pose[:3, 3], quat))
+        else:
+            out.append(Obstacle.sphere(f"{name}:{i}", p.radius, pose[:3, 3]))
+    return out
+
+
 class _Checks:
     """Feasibility of a motion's configurations and paths, as one-line reasons."""
 
-    def __init__(self, world, touch: tuple[str, ...] = (), skip: tuple[str, ...] = ()):
+    def __init__(self, world, touch: tuple[str, ...] = (), skip: tuple[str, ...] = (),
+                 searches: int = 3):
         from skillgraph.kinematics.collision import CollisionChecker
 
+        self.searches = searches  # path searches allowed for this motion (they cost seconds)
         obstacles = scene_obstacles(world, skip)
         self.model = world.model
         self.free = CollisionChecker(world.model, obstacles)
@@ -209,6 +235,9 @@ def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks
     problems = checks.path([start, goal])
     if not problems:
         return [start, goal], []
+    if checks.searches <= 0:
+        return [], problems
+    checks.searches -= 1
     res = plan_path(world.model, checks.free, start, goal, list(world.profile.arms[arm].joints),
                     seed=seed)
     return (res.waypoints, []) if res.ok else ([], problems)

@@ -213,13 +213,34 @@ SCENES: dict[str, SceneSpec] = {
 
 
 def scene_spec(name: str) -> SceneSpec:
-    """Return the named scene ``name``.
+    """Return the named scene ``name``, or read a SceneSpec from a ``.json`` file.
 
     Raises:
         UnknownNameError: listing the named scenes.
+        SkillGraphError: for a scene file that is missing or does not validate.
 
     """
+    if name.endswith(".json"):
+        return _scene_file(name)
     try:
         return SCENES[name]
     except KeyError:
         raise UnknownNameError("scene", name, SCENES) from None
+
+
+def _scene_file(path: str) -> SceneSpec:
+    from pathlib import Path
+
+    from pydantic import ValidationError
+
+    from skillgraph.errors import SkillGraphError
+
+    p = Path(path)
+    if not p.is_file():
+        raise SkillGraphError(f"{p}: no such scene file")
+    try:
+        return SceneSpec.model_validate_json(p.read_text())
+    except ValidationError as e:
+        err = e.errors()[0]
+        where = ".".join(str(x) for x in err["loc"]) or "(top level)"
+        raise SkillGraphError(f"{p}: {where}: {err['msg']} (got {err.get('input')!r})") from None

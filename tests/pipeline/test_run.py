@@ -1,0 +1,70 @@
+"""`skillgraph run` as a user meets it: seeded end-to-end runs and bad requests."""
+
+import json
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+pytestmark = pytest.mark.sim
+ROOT = pathlib.Path(__file__).parents[2]
+
+
+def sg(*args):
+    return subprocess.run([sys.executable, "-m", "skillgraph.cli", *args], capture_output=True,
+                          text=True, timeout=600, cwd=ROOT)
+
+
+@pytest.mark.parametrize(
+    "request_, code, message",
+    [
+        ("I want a unicorn", 7, "no 'unicorn' in view; I can see: coke, fanta, hand, sprite, tissue"),
+        ("I want a can", 8, "'can' matches several objects: coke, fanta, sprite"),
+    ],
+)
+def test_bad_requests_exit_before_moving(request_, code, message):
+    r = sg("run", request_, "--seed", "0")
+    assert r.returncode == code, r.stdout + r.stderr
+    assert message in r.stderr
+    assert "Traceback" not in r.stderr
+    assert "attempt" not in r.stdout  # nothing was executed
+
+
+def test_unreachable_target_is_refused_and_nothing_moves():
+    scene = ROOT / "examples" / "scenes" / "fanta_out_of_reach.json"
+    r = sg("run", "I want Fanta", "--scene", str(scene), "--json")
+    assert r.returncode == 9, r.stdout + r.stderr
+    assert "infeasible" in r.stderr and "fanta" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_a_bad_scene_file_is_one_line(tmp_path):
+    bad = tmp_path / "s.json"
+    bad.write_text(json.dumps({"name": "x", "objects": [{"item": "fanta", "xy_m": "far"}]}))
+    r = sg("plan", "I want Fanta", "--scene", str(bad))
+    assert r.returncode == 1
+    assert f"{bad}: objects.0.xy_m" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_plan_json_for_fanta():
+    r = sg("plan", "I want Fanta", "--dry-run", "--json", "--seed", "1")
+    assert r.returncode == 0, r.stderr
+    plan = json.loads(r.stdout)
+    skills = [n["skill"] for n in plan["graph"]["nodes"]]
+    assert skills[-1] == "deliver" and skills[0] in ("side_grasp", "lift_up")
+    assert [t["step"] for t in plan["trace"]][:3] == ["parse", "look", "ground"]
+
+
+@pytest.mark.slow
+def test_seeded_run_delivers_the_sprite(tmp_path):
+    out = tmp_path / "rec"
+    r = sg("run", "I want Sprite", "--seed", "0", "--json", "--record", str(out))
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    result = json.loads(r.stdout)
+    assert result["report"]["outcome"] == "success"
+    assert "Delivered(sprite, hand)" in result["report"]["final_state"]
+    assert (out / "run.gif").is_file() and (out / "report.json").is_file()
+    assert sorted(p.name for p in out.iterdir()) == [
+        "frames", "graph.png", "observation.png", "plan.json", "report.json", "run.gif"]
