@@ -1,0 +1,120 @@
+"""The ``config.json`` of a checkpoint: everything needed to rebuild and trust a policy.
+
+A checkpoint folder::
+
+    config.json           CheckpointMeta (this schema): type tag, robot, skill, joint names,
+                          units, input contract, architecture, target normalisation, data
+                          provenance, metrics, training settings, creation time, versions,
+                          sha256 of each tensor file
+    model.safetensors     the network's state dict
+    gmm.safetensors       the action GMM (skillgraph.policy.gmm)
+    loss_curve.png        optional, written by training
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from importlib import metadata as _md
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from skillgraph.policy.configuration_rasnet import RASNetConfig
+
+FORMAT_VERSION = 1
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+def skillgraph_version() -> str:
+    try:
+        return _md.version("skillgraph")
+    except _md.PackageNotFoundError:  # running from a source tree that is not installed
+        return "unknown"
+
+
+def utc_now() -> str:
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+
+
+class InputContract(BaseModel):
+    """What the network expects to be fed; ``predict`` converts any RGB frame to it."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    width: int = Field(gt=0, description="pixels")
+    height: int = Field(gt=0, description="pixels")
+    channel_order: Literal["RGB"] = "RGB"
+    dtype: Literal["uint8"] = "uint8"
+    resize: Literal["opencv-area-or-linear"] = "opencv-area-or-linear"
+    mean: tuple[float, float, float] = IMAGENET_MEAN   # of [0, 1] intensities, per channel
+    std: tuple[float, float, float] = IMAGENET_STD
+
+
+class TargetNormalisation(BaseModel):
+    """The network predicts (a - mean) / std; these give radians back."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    mean: list[float]
+    std: list[float]
+
+    @model_validator(mode="after")
+    def _check(self) -> TargetNormalisation:
+        if len(self.mean) != len(self.std):
+            raise ValueError(f"mean has {len(self.mean)} values, std {len(self.std)}")
+        if any(s <= 0 for s in self.std):
+            raise ValueError(f"std must be positive; got {self.std}")
+        return self
+
+
+class DatasetInfo(BaseModel):
+    """Provenance of the training data."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    hash: str
+    n_samples: int
+    n_train: int
+    n_val: int
+    val_ids: list[str] | None = None
+
+
+class CheckpointMeta(BaseModel):
+    """Schema of ``config.json``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    type: Literal["rasnet"] = "rasnet"
+    format_version: int = FORMAT_VERSION
+    skillgraph_version: str = Field(default_factory=skillgraph_version)
+    created: str = Field(default_factory=utc_now, description="ISO 8601, UTC")
+    # --- what it is for
+    robot: str = Field(min_length=1)
+    skill: str = Field(min_length=1)
+    joint_names: list[str]
+    units: Literal["rad"] = "rad"
+    # --- how to run it
+    input: InputContract
+    model: RASNetConfig
+    target: TargetNormalisation
+    # --- where it came from and how good it is
+    dataset: DatasetInfo | None = None
+    metrics: dict[str, Any] = Field(default_factory=dict)
+    training: dict[str, Any] = Field(default_factory=dict)
+    files: dict[str, str] = Field(default_factory=dict, description="file name -> sha256 hex")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> CheckpointMeta:
+        d = self.model.output_dim
+        if len(self.joint_names) != d or len(self.target.mean) != d:
+            raise ValueError(f"model.output_dim is {d} but there are {len(self.joint_names)} "
+                             f"joint_names and {len(self.target.mean)} target means")
+        if (self.input.width, self.input.height) != (self.model.image_width,
+                                                     self.model.image_height):
+            raise ValueError(f"input is {self.input.width}x{self.input.height} but the model "
+                             f"expects {self.model.image_width}x{self.model.image_height}")
+        if self.format_version > FORMAT_VERSION:
+            raise ValueError(f"format_version {self.format_version} is newer than this "
+                             f"skillgraph reads ({FORMAT_VERSION})")
+        return self
