@@ -39,7 +39,7 @@ CATALOG: dict[str, SimObject] = {
             colour=WHITE,
             mass_kg=0.01,
             friction=1.0,
-            extents_m=(0.10, 0.10, 0.005),
+            extents_m=(0.06, 0.06, 0.01),  # folded
         ),
         HumanHand(name="hand"),
         Cup(name="cup", colour=TEAL),

@@ -259,20 +259,26 @@ class Can(SimObject):
 
 @dataclass(frozen=True, kw_only=True)
 class SquashedCan(SimObject):
-    """A crushed, flattened, creased can lying on its side (axis along x); collision is its hull."""
+    """A can crushed flat from the top: an upright, crumpled, roughly round puck (axis along z).
+
+    The red wall is folded into irregular creases bulging past the silver rims; the outline in
+    plan is round to within a few mm, so it can be grasped from above at any yaw. Collision is the
+    convex hull of the mesh points; the flat standing ring keeps it from rolling.
+    """
 
     kind: str = "squashed_can"
     mass_kg: float = 0.03
-    radius_m: float = 0.033  # before crushing
-    length_m: float = 0.122  # before crushing
-    height_m: float = 0.036  # lying on its side, after crushing
-    seed: int = 0  # the shape of the dents
+    radius_m: float = 0.033  # before crushing: the rims and the lid
+    height_m: float = 0.040  # standing upright, after crushing
+    width_m: float = 0.075  # larger extent in plan after crushing (the folds bulge out)
+    seed: int = 0  # the shape of the folds and dents
     metal: RGBA = SILVER
+    mouth: RGBA = (0.12, 0.11, 0.10, 1.0)  # the opened drinking hole in the lid
 
     @cached_property
     def _geometry(self) -> tuple[Mesh, np.ndarray]:
         return crushed_can_mesh(
-            self.radius_m, self.length_m, self.height_m, self.seed, 0, 1, n_colours=2
+            self.radius_m, self.height_m, self.width_m, self.seed, 0, 1, 2, n_colours=3
         )
 
     @property
@@ -286,7 +292,7 @@ class SquashedCan(SimObject):
             ("hull", self),
             lambda: client.createCollisionShape(client.GEOM_MESH, vertices=points.tolist()),
         )
-        return self._mesh_shapes(client, mesh, (self.colour, self.metal), col)
+        return self._mesh_shapes(client, mesh, (self.colour, self.metal, self.mouth), col)
 
 
 # -- flat things, boxes, balls, water --------------------------------------------------------

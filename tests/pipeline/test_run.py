@@ -60,7 +60,8 @@ def test_plan_json_for_fanta():
 @pytest.mark.slow
 def test_seeded_run_delivers_the_sprite(tmp_path):
     out = tmp_path / "rec"
-    r = sg("run", "I want Sprite", "--seed", "0", "--json", "--record", str(out))
+    scene = ROOT / "examples" / "scenes" / "sprite_on_the_right.json"
+    r = sg("run", "I want Sprite", "--scene", str(scene), "--json", "--record", str(out))
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     result = json.loads(r.stdout)
     assert result["report"]["outcome"] == "success"

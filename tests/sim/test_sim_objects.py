@@ -6,7 +6,7 @@ import pytest
 from skillgraph.errors import UnknownNameError
 from skillgraph.sim import CATALOG, Pose, SimClient, make_object
 from skillgraph.sim.containers import Container
-from skillgraph.sim.objects import Can, SquashedCan
+from skillgraph.sim.objects import RED, Can, SquashedCan
 
 
 def test_catalog_has_what_the_scenes_need():
@@ -36,16 +36,59 @@ def test_fanta_dimensions():
     assert 0.15 <= fanta.mass_kg <= 0.4
 
 
-def test_squashed_can_is_flat_and_irregular():
+def test_squashed_can_is_an_upright_crushed_puck():
     coke = CATALOG["squashed_coke"]
     assert isinstance(coke, SquashedCan)
+    assert coke.mass_kg == pytest.approx(0.03)
     lo, hi = coke.bounds_m
-    assert 0.030 <= hi[2] - lo[2] <= 0.040
+    width, length, height = np.subtract(hi, lo)
+    assert 0.038 <= height <= 0.045  # stomped flat from the top, standing upright
+    assert 0.070 <= min(width, length) and max(width, length) <= 0.078
+    assert min(width, length) / max(width, length) > 0.85  # roughly round in plan
     mesh, points = coke._geometry
-    # Irregular: the wall is far from a smooth elliptic cylinder (dents and creases).
-    r = np.hypot(points[:, 1], points[:, 2] * 2.5)
-    assert r.std() / r.mean() > 0.05
+    np.testing.assert_allclose(points.min(0), lo, atol=1e-9)  # centred on its bounding box
+    np.testing.assert_allclose(points.max(0), hi, atol=1e-9)
     assert np.isfinite(mesh.normals).all()
+    # Irregular outline from above: the farthest point in each direction varies by several mm.
+    angle, radius = np.arctan2(points[:, 1], points[:, 0]), np.hypot(points[:, 0], points[:, 1])
+    sector = ((angle + np.pi) / (2 * np.pi) * 24).astype(int) % 24
+    outline = np.array([radius[sector == k].max() for k in range(24)])
+    assert np.ptp(outline) > 0.003
+    # Irregular from the side: the wall is folded (its radius swings up and down the height) and
+    # the top is not level.
+    wall = (points[:, 2] > lo[2] + 0.008) & (points[:, 2] < hi[2] - 0.008)
+    assert np.ptp(radius[wall]) > 0.008
+    near_top = points[points[:, 2] > hi[2] - 0.008]
+    assert np.ptp(near_top[:, 2]) > 0.002
+    # Red folds bulging past the rims, a silver lid and bottom (palette: body, metal, mouth).
+    tri = mesh.vertices[mesh.indices]
+    area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    centre = tri.mean(axis=1)
+    colour = np.rint((1.0 - mesh.uvs[mesh.indices[:, 0], 1]) * 3 - 0.5).astype(int)  # palette row
+    folds = np.hypot(centre[:, 0], centre[:, 1]) > coke.radius_m
+    ends = np.hypot(centre[:, 0], centre[:, 1]) < 0.8 * coke.radius_m
+    assert area[folds & (colour == 0)].sum() > 0.85 * area[folds].sum()
+    assert area[ends & (colour == 1)].sum() > 0.85 * area[ends].sum()
+
+
+def test_squashed_can_shape_is_seeded():
+    a, b = SquashedCan(name="a", colour=RED), SquashedCan(name="b", colour=RED)
+    np.testing.assert_array_equal(a._geometry[1], b._geometry[1])
+    other = SquashedCan(name="c", colour=RED, seed=1)
+    assert other._geometry[1].shape != a._geometry[1].shape or not np.allclose(
+        other._geometry[1], a._geometry[1]
+    )
+    for seed in range(8):  # every seed keeps the size
+        lo, hi = SquashedCan(name="s", colour=RED, seed=seed).bounds_m
+        x, y, z = np.subtract(hi, lo)
+        assert 0.070 <= min(x, y) and max(x, y) <= 0.078 and 0.038 <= z <= 0.045, seed
+
+
+def test_tissue_is_a_small_folded_square():
+    tissue = CATALOG["tissue"]
+    assert tissue.kind == "tissue"
+    assert tissue.size_m == pytest.approx((0.06, 0.06, 0.01))
+    assert tissue.mass_kg == pytest.approx(0.01) and tissue.friction == pytest.approx(1.0)
 
 
 def test_colours_are_distinguishable():

@@ -62,11 +62,37 @@ def test_bar_layout(workspace, seed):
             assert axis[2] > math.cos(math.radians(3)), can  # upright
         coke = scene["coke"].model
         assert isinstance(coke, SquashedCan)
+        axis = quat_to_matrix(scene.pose("coke").orientation)[:, 2]
+        assert axis[2] > math.cos(math.radians(3))  # crushed from the top, standing upright
         pts = coke._geometry[1] @ scene.pose("coke").rotation().T
-        assert np.ptp(pts[:, 2]) < 0.045  # flat, lying on its side
+        assert np.ptp(pts[:, 2]) < 0.050  # a flat puck
         hand = scene.pose("hand").position
         assert hand[2] == pytest.approx(table_top + 0.15)
         assert math.hypot(hand[0] - 0.40, hand[1] + 0.40) < 0.05  # the profile's handover spot
+
+
+@pytest.mark.sim
+@pytest.mark.parametrize("seed", [0, 3])
+def test_crushed_can_and_tissue_rest_still(workspace, seed):
+    """The crushed can and the tissue settle flat and stay put: no rolling, no creeping."""
+    with SimClient() as sim:
+        scene = build_scene(sim, scene_spec("bar").only("coke", "tissue"), workspace, seed)
+        before = {n: scene.pose(n) for n in ("coke", "tissue")}
+        sim.run(1.5)
+        for name, start in before.items():
+            pose = scene.pose(name)
+            assert np.linalg.norm(np.subtract(pose.position, start.position)) < 0.001, name
+            assert quat_to_matrix(pose.orientation)[2, 2] > math.cos(math.radians(2)), name
+            lin, ang = sim.getBaseVelocity(scene.body(name))
+            assert np.linalg.norm(lin) < 1e-3 and np.linalg.norm(ang) < 1e-2, name
+            bottom = scene.box_corners(name)[:, 2].min()
+            assert bottom == pytest.approx(scene.table_height_m, abs=0.003), name
+        # A shove slides the crushed can a little; it does not roll away or tip over.
+        sim.resetBaseVelocity(scene.body("coke"), [0.3, 0.0, 0.0], [0.0, 0.0, 0.0])
+        sim.run(1.5)
+        pose = scene.pose("coke")
+        assert np.linalg.norm(np.subtract(pose.position, before["coke"].position)) < 0.03
+        assert quat_to_matrix(pose.orientation)[2, 2] > math.cos(math.radians(2))
 
 
 @pytest.mark.sim
