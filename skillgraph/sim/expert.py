@@ -37,6 +37,8 @@ class ExpertPolicy:
     """Key poses from the simulator's ground truth (object poses and sizes)."""
 
     name = "expert"
+    max_candidates = 200  # poses tried by IK per key pose
+    max_checked = 10  # of those, fully checked (paths, collisions)
 
     def __init__(self) -> None:
         self._ik: dict[tuple[str, str], ArmIK] = {}
@@ -125,7 +127,14 @@ class ExpertPolicy:
         """
         tried: list[str] = []
         seed = world.q_full()
-        for frame, target in self._candidates(skill, params, world):
+        checked = 0
+        for n, (frame, target) in enumerate(self._candidates(skill, params, world)):
+            # Bounded search (counts, not seconds, so a seed still fixes the outcome): the full
+            # check of a candidate (continuation IK, collision paths, maybe a path search) costs
+            # up to seconds, IK alone about a millisecond.
+            if checked >= self.max_checked or n >= self.max_candidates:
+                tried.append(f"gave up after {n} candidate poses ({checked} fully checked)")
+                break
             if not isinstance(target, Target):
                 target = Target.pose(target)
             ik = self.ik(world, params.arm, frame)
@@ -133,13 +142,14 @@ class ExpertPolicy:
             if not res.converged:
                 tried.append(f"unreachable ({res.position_error_m * 1000:.0f} mm off)")
                 continue
+            checked += 1
             problems = check(params.arm, frame, target, res.q)
             if problems:
                 tried.append(problems[0])
                 continue
             q_arm = np.array([res.q[world.model.index(j)] for j in world.profile.arms[params.arm].joints])
             return KeyPose(params.arm, q_arm, self.name, {"frame": frame})
-        reasons = sorted(set(tried), key=tried.index)[:3] or ["no candidate pose"]
+        reasons = sorted(set(tried), key=tried.index)[-3:] or ["no candidate pose"]
         raise InfeasibleError(f"{skill.name} of {params.obj} with the {params.arm} arm", reasons)
 
     def _candidates(self, skill, params, world):
