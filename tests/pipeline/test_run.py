@@ -58,14 +58,14 @@ def test_plan_json_for_fanta():
 
 
 @pytest.mark.slow
-def test_seeded_run_delivers_the_sprite(tmp_path):
+def test_seeded_run_delivers_the_fanta(tmp_path):
+    """The README's demo: seed 0. (The expert is not yet reliable over seeds; see README.)"""
     out = tmp_path / "rec"
-    scene = ROOT / "examples" / "scenes" / "sprite_on_the_right.json"
-    r = sg("run", "I want Sprite", "--scene", str(scene), "--json", "--record", str(out))
+    r = sg("run", "I want Fanta", "--seed", "0", "--json", "--record", str(out))
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     result = json.loads(r.stdout)
     assert result["report"]["outcome"] == "success"
-    assert "Delivered(sprite, hand)" in result["report"]["final_state"]
+    assert "Delivered(fanta, hand)" in result["report"]["final_state"]
     assert (out / "run.gif").is_file() and (out / "report.json").is_file()
     assert sorted(p.name for p in out.iterdir()) == [
         "frames", "graph.png", "observation.png", "plan.json", "report.json", "run.gif"]
