@@ -328,7 +328,7 @@ class DeliverMotion(MotionBehaviour):
 
     def run(self):
         w, p = self.world, self.params
-        arm, hand = p.arm, w.profile.arms[p.arm].hand
+        arm = p.arm
         checks = _Checks(w, touch=(p.obj,), skip=(p.obj,))
         plan: dict[str, np.ndarray] = {}
         start = w.q_full()
@@ -360,7 +360,6 @@ class DeliverMotion(MotionBehaviour):
         yield from self.play("retreat", [self.arm_dict(arm, plan["key"]), self.arm_dict(arm, plan["back"])],
                              scale=0.5)
         yield from self.wait(0.8)
-        del hand
         self.say("done")
         return Status.SUCCESS
 
