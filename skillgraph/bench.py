@@ -49,17 +49,45 @@ class Trial(NamedTuple):
     reason: str
 
 
-def _graph(case: Case, arm: str):
+def _graph(case: Case, arm: str, other_arm: bool = False):
+    """The case's chain with one arm; ``other_arm``: the first node may fall back to the other
+    arm (as the planner offers for objects in the middle strip both arms reach)."""
     from skillgraph.graph import SkillGraph
 
     g = SkillGraph()
     prev = None
-    for skill in case.chain:
+    for i, skill in enumerate(case.chain):
         params = {"obj": case.obj, "arm": arm}
         if skill == "pour":
             params["into"] = "cup"
-        prev = g.add(skill, params, after=[prev] if prev else [])
+        alts = []
+        if i == 0 and other_arm:
+            alts = [(skill, {**params, "arm": "left" if arm == "right" else "right"})]
+        prev = g.add(skill, params, alternatives=alts, after=[prev] if prev else [])
     return g
+
+
+def case_world(case: Case, profile, seed: int, policy):
+    """The case's seeded scene (with its obstacle, if any) as a SimWorld driven by ``policy``."""
+    from skillgraph.sim.scene import scene_spec
+    from skillgraph.sim.world import SimWorld
+
+    spec = scene_spec(case.scene)
+    if case.obstacle:
+        spec = spec.with_obstacle(case.obj)
+    return SimWorld(profile, spec, seed, policy=policy)
+
+
+def case_graph(case: Case, world):
+    """The case's chain on the arm the planner would choose in ``world``."""
+    y = world.scene.pose(case.obj).position[1]
+    arm = "right" if y <= 0 else "left"
+    hand = world.human_hand()
+    middle = abs(y) <= 0.10  # the strip both arms reach (the planner's shared_reach_m)
+    single = len(case.chain) == 1
+    if not single and hand is not None and middle:
+        arm = "right" if world.scene.pose(hand).position[1] <= 0 else "left"  # as the planner does
+    return _graph(case, arm, other_arm=single and middle)
 
 
 def run_trial(case: Case, seed: int, robot: str = "humanoid") -> Trial:
@@ -67,22 +95,12 @@ def run_trial(case: Case, seed: int, robot: str = "humanoid") -> Trial:
     from skillgraph.registry import load_robot
     from skillgraph.runtime import Executor, ExecutorConfig
     from skillgraph.sim.expert import ExpertPolicy
-    from skillgraph.sim.scene import scene_spec
-    from skillgraph.sim.world import SimWorld
 
     profile = load_robot(robot)
-    spec = scene_spec(case.scene)
-    if case.obstacle:
-        spec = spec.with_obstacle(case.obj)
     t0 = time.perf_counter()
-    world = SimWorld(profile, spec, seed, policy=ExpertPolicy())
+    world = case_world(case, profile, seed, ExpertPolicy())
     try:
-        y = world.scene.pose(case.obj).position[1]
-        arm = "right" if y <= 0 else "left"
-        hand = world.human_hand()
-        if "deliver" in case.chain and hand is not None and abs(y) <= 0.10:
-            arm = "right" if world.scene.pose(hand).position[1] <= 0 else "left"  # as the planner does
-        g = _graph(case, arm)
+        g = case_graph(case, world)
         report = Executor(ExecutorConfig(max_attempts=1, max_replans=0), robot=profile).run(g, world)
         ok = report.nodes[-1].status == "success"
         pre = all(n.status == "success" for n in report.nodes[:-1])

@@ -62,6 +62,20 @@ class ArmSpec(_Strict):
     base_frame: str
     ee_frame: str  # the grasp frame: origin at the grasp centre, +z out of the palm
     hand: str
+    # Joint-space waypoints (this arm's joint order) from home up to a pose above the table.
+    # Motions route through them when the straight path from the arm's start is blocked: a
+    # hanging arm swung forward sweeps its forearm through the table's edge, and finding the
+    # way round by search alone is slow and seed-dependent. Empty: search only.
+    ready: list[list[float]] = []
+
+    @model_validator(mode="after")
+    def _ready_matches_joints(self) -> ArmSpec:
+        for i, wp in enumerate(self.ready):
+            if len(wp) != len(self.joints):
+                raise ValueError(
+                    f"ready[{i}] has {len(wp)} values, expected {len(self.joints)} (one per joint)"
+                )
+        return self
 
 
 class CameraSpec(_Strict):
@@ -233,6 +247,11 @@ def _cross_check(p: RobotProfile, path: Path) -> None:
             need_joint(f"arms.{an}.joints[{i}]", j)
         need_frame(f"arms.{an}.base_frame", arm.base_frame)
         need_frame(f"arms.{an}.ee_frame", arm.ee_frame)
+        for i, wp in enumerate(arm.ready):
+            for j, v in zip(arm.joints, wp, strict=True):
+                _, lo, hi = joints[j]
+                if not lo - 1e-9 <= v <= hi + 1e-9:
+                    raise ProfileError(path, f"arms.{an}.ready[{i}]", f"{j}={v} outside [{lo}, {hi}]")
     for hn, hand in p.hands.items():
         for i, j in enumerate(hand.joints):
             need_joint(f"hands.{hn}.joints[{i}]", j)

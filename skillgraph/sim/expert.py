@@ -38,7 +38,7 @@ class ExpertPolicy:
 
     name = "expert"
     max_candidates = 200  # poses tried by IK per key pose
-    max_checked = 10  # of those, fully checked (paths, collisions)
+    max_checked = 40  # of those, checked by the motion (cheap checks first; path searches are budgeted)
 
     def __init__(self) -> None:
         self._ik: dict[tuple[str, str], ArmIK] = {}
@@ -71,8 +71,13 @@ class ExpertPolicy:
             for k in sorted(range(-12, 12), key=abs):
                 a = nominal + math.radians(15 * k)
                 z = np.array([math.cos(a), math.sin(a), 0.0])
-                rot = np.column_stack([np.cross(y_axis, z), y_axis, z])
-                yield None, _pose(rot, np.r_[centre[:2], height])
+                # thumb up (fingers round the far side), else thumb down (round the near side,
+                # when something stands behind the can): a cylinder does not mind which
+                for y in (y_axis, -y_axis):
+                    rot = np.column_stack([np.cross(y, z), y, z])
+                    # a little higher or lower, or 1 cm shallower, when the arm is at its limits
+                    for dz, back in ((0.0, 0.0), (0.015, 0.0), (-0.012, 0.0), (0.0, 0.01)):
+                        yield None, _pose(rot, np.r_[centre[:2] - z[:2] * back, height + dz])
         elif skill.posture == "top_pinch":
             # thumb and index close across one of the object's horizontal sides, at mid-height
             frame = world.profile.arms[params.arm].ee_frame.replace("grasp", "pinch")

@@ -176,7 +176,7 @@ class _Checks:
     """Feasibility of a motion's configurations and paths, as one-line reasons."""
 
     def __init__(self, world, touch: tuple[str, ...] = (), skip: tuple[str, ...] = (),
-                 searches: int = 3):
+                 searches: int = 1):
         from skillgraph.kinematics.collision import CollisionChecker
 
         self.searches = searches  # path searches allowed for this motion (they cost seconds)
@@ -184,12 +184,47 @@ class _Checks:
         self.model = world.model
         self.free = CollisionChecker(world.model, obstacles)
         self.touch = CollisionChecker(world.model, obstacles, touch_ok=touch) if touch else self.free
+        self._segments: dict[tuple, list[str]] = {}
 
-    def path(self, qs: list[np.ndarray], touching: bool = False) -> list[str]:
+    def config(self, q: np.ndarray, touching: bool = False) -> list[str]:
+        return self.path([q], touching)
+
+    def path(self, qs: list[np.ndarray], touching: bool = False,
+             from_contact: bool = False) -> list[str]:
+        """Violations along the straight joint-space segments through ``qs``.
+
+        Args:
+            from_contact: contacts the path starts in are allowed until they first clear (the
+                arm may rest against something when the motion begins, e.g. a forearm grazing
+                the human hand after a lift, and must be free to move away from it).
+        """
         from skillgraph.kinematics.feasibility import check_path
 
-        feas = check_path(self.model, qs, checker=self.touch if touching else self.free)
-        return [str(v) for v in feas.violations]
+        checker = self.touch if touching else self.free
+        if not from_contact:
+            return [str(v) for v in check_path(self.model, qs, checker=checker).violations]
+        allowed = {(c.link, c.other) for c in checker.contacts(qs[0])}
+        out: list[str] = []
+        for k in range(len(qs) - 1):
+            a, b = qs[k], qs[k + 1]
+            n = max(1, math.ceil(float(np.max(np.abs(b - a))) / 0.02))
+            for j in range(1, n + 1):
+                hits = {(c.link, c.other): c for c in checker.contacts(a + (b - a) * (j / n))}
+                allowed &= set(hits)  # a contact that cleared is an obstacle again
+                for key, c in hits.items():
+                    if key not in allowed:
+                        out.append(f"{c.link} hits {c.other} ({c.depth_m * 1000:.1f} mm deep) "
+                                   f"at path s={k + j / n:.2f}")
+                if out:
+                    return out
+        return out
+
+    def segment(self, a: np.ndarray, b: np.ndarray, from_contact: bool = False) -> bool:
+        """Whether the straight segment a-b is clear (memoised: roadmap edges are shared)."""
+        key = (a.tobytes(), b.tobytes(), from_contact)
+        if key not in self._segments:
+            self._segments[key] = self.path([a, b], from_contact=from_contact)
+        return not self._segments[key]
 
 
 def _with_posture(world, q: np.ndarray, arm: str, posture: str) -> np.ndarray:
@@ -225,21 +260,62 @@ def _continue(world, arm: str, targets, seed: np.ndarray, step_m: float = 0.02):
     return q
 
 
+def _ready_chain(world, arm: str, start: np.ndarray) -> list[np.ndarray]:
+    """The profile's ready waypoints as full configurations (other joints as in ``start``)."""
+    spec = world.profile.arms[arm]
+    out = []
+    for wp in spec.ready:
+        q = start.copy()
+        for j, v in zip(spec.joints, wp, strict=True):
+            q[world.model.index(j)] = v
+        out.append(q)
+    return out
+
+
 def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks,
+           via_goal: list[np.ndarray] = (), from_contact: bool = False,
            seed: int = 0) -> tuple[list[np.ndarray], list[str]]:
-    """Collision-free joint-space waypoints from ``start`` to ``goal``: the straight segment if it
-    is clear, else an RRT-Connect path (a hanging arm swung straight forward would sweep through
-    the table). Returns (waypoints, problems); problems name what blocks the straight segment."""
+    """Collision-free joint-space waypoints from ``start`` to ``goal``.
+
+    First the straight segment; then the shortest way over a small roadmap whose nodes are the
+    start, the profile's ready waypoints, ``via_goal`` (configurations above the goal, on the
+    line it is approached along) and the goal, with an edge wherever the straight segment is clear (checked lazily, memoised);
+    then, within this motion's search budget, RRT-Connect. Returns (waypoints, problems);
+    problems name what blocks the straight segment when every way fails. ``from_contact``: see
+    :meth:`_Checks.path` (applies to the segments leaving the start).
+    """
+    import networkx as nx
+
     from skillgraph.kinematics.path_planner import plan_path
 
-    problems = checks.path([start, goal])
+    problems = checks.path([start, goal], from_contact=from_contact)
     if not problems:
         return [start, goal], []
+    nodes = [start, *_ready_chain(world, arm, start)]
+    nodes += list(via_goal)
+    nodes.append(goal)
+    g = nx.Graph()
+    g.add_nodes_from(range(len(nodes)))
+    for i in range(len(nodes)):
+        for j in range(i + 1, len(nodes)):
+            if (i, j) != (0, len(nodes) - 1):
+                g.add_edge(i, j, w=float(np.abs(nodes[i] - nodes[j]).max()))
+    target = len(nodes) - 1
+    while True:  # lazy shortest path: check the edges of the best candidate, drop blocked ones
+        try:
+            best = nx.shortest_path(g, 0, target, weight="w")
+        except nx.NetworkXNoPath:
+            break
+        blocked = [(a, b) for a, b in zip(best, best[1:], strict=False)
+                   if not checks.segment(nodes[a], nodes[b], from_contact and a == 0)]
+        if not blocked:
+            return [nodes[i] for i in best], []
+        g.remove_edges_from(blocked)
     if checks.searches <= 0:
         return [], problems
     checks.searches -= 1
     res = plan_path(world.model, checks.free, start, goal, list(world.profile.arms[arm].joints),
-                    seed=seed)
+                    seed=seed, max_iterations=600)
     return (res.waypoints, []) if res.ok else ([], problems)
 
 
@@ -261,11 +337,13 @@ def _ik(policy, world, arm: str, pose: np.ndarray, seed: np.ndarray, frame: str 
 
 
 class GraspMotion(MotionBehaviour):
-    """Open the hand to the skill's pre-shape, reach a pre-grasp pose 8 cm back along the palm normal, move in, close to
-    the skill's posture, lift 12 cm and hold for a second."""
+    """Reach a pre-grasp pose 4.5-8 cm back along the palm normal, open the hand to the skill's
+    pre-shape, move in, close to the skill's posture, lift 12 cm (8 cm where 12 is out of reach)
+    and hold for a second."""
 
-    approach_m = 0.08
-    lift_m = 0.12
+    approaches_m = (0.08, 0.06, 0.045)  # pre-grasp distance back along the palm normal
+    lifts_m = (0.12, 0.08)
+    clearances_m = (0.06, 0.12, 0.2)  # the roadmap's nodes above the pre-grasp pose
 
     def run(self):
         w, p = self.world, self.params
@@ -273,26 +351,52 @@ class GraspMotion(MotionBehaviour):
         checks = _Checks(w, touch=(p.obj,))
         plan: dict[str, np.ndarray] = {}
         preshape = self.skill.preshape or "open"
-        start = _with_posture(w, w.q_full(), arm, preshape)
+        start = w.q_full()  # the arm travels with the hand as it is, pre-shapes at the pre-grasp
         ee = w.profile.arms[arm].ee_frame
+        travel = {j: start[w.model.index(j)] for j in w.profile.hands[w.profile.arms[arm].hand].joints}
+
+        def as_travel(q):
+            q = q.copy()
+            for j, v in travel.items():
+                q[w.model.index(j)] = v
+            return q
 
         def check(arm_, frame, target, q_key):
+            # cheapest first: configurations, then short paths, then the route (may search)
             q_key = _with_posture(w, q_key, arm, preshape)
-            key_ee = w.model.frame_pose(q_key, ee)
-            pre = key_ee.copy()
-            pre[:3, 3] -= key_ee[:3, 2] * self.approach_m
-            q_pre = _ik(w.policy, w, arm, pre, q_key)
-            if q_pre is None:
-                return ["pre-grasp pose unreachable"]
-            q_lift = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, self.lift_m], key_ee)],
-                               q_key)
-            if q_lift is None:
-                return ["lift pose unreachable"]
-            route, problems = _route(w, arm, start, q_pre, checks)
-            problems = problems + checks.path([q_pre, q_key], touching=True)
+            problems = checks.config(q_key, touching=True)
             if problems:
                 return problems
-            plan.update(route=route, key=q_key, lift=_with_posture(w, q_lift, arm, posture))
+            key_ee = w.model.frame_pose(q_key, ee)
+            for back in self.approaches_m:  # the longest approach whose pre-grasp pose is clear
+                pre = key_ee.copy()
+                pre[:3, 3] -= key_ee[:3, 2] * back
+                q_pre = _continue(w, arm, [_pose_target(pre)], q_key)
+                if q_pre is None:
+                    problems = ["pre-grasp pose unreachable"]
+                    continue
+                problems = checks.config(q_pre) or checks.path([q_pre, q_key], touching=True)
+                if not problems:
+                    break
+            if problems:
+                return problems
+            for lift in self.lifts_m:
+                q_lift = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, lift], key_ee)], q_key)
+                if q_lift is not None:
+                    break
+            else:
+                return ["lift pose unreachable"]
+            q_lift = _with_posture(w, q_lift, arm, posture)
+            via, q = [], q_pre
+            for dz in self.clearances_m:  # straight up from the pre-grasp pose
+                q = _continue(w, arm, [_pose_target(_raised(pre, dz))], q)
+                if q is None:
+                    break
+                via.append(as_travel(q))
+            route, problems = _route(w, arm, start, as_travel(q_pre), checks, via_goal=via)
+            if problems:
+                return problems
+            plan.update(route=route, pre=q_pre, key=q_key, lift=q_lift)
             return []
 
         self.say("choosing the grasp")
@@ -304,12 +408,12 @@ class GraspMotion(MotionBehaviour):
             problems = check(arm, None, None, q)
             if problems:
                 raise InfeasibleError(f"{self.skill.name} of {p.obj}", problems[:3])
-        self.say(f"opening the hand to {preshape}")
-        yield from self.hand_to(arm, preshape, 0.4)
         self.say("reaching the pre-grasp pose")
         yield from self.play("approach", [self.arm_dict(arm, q) for q in plan["route"]])
+        self.say(f"opening the hand to {preshape}")
+        yield from self.hand_to(arm, preshape, 0.4)
         self.say(f"moving in on the {p.obj}")
-        yield from self.play("insert", [self.arm_dict(arm, plan["route"][-1]), self.arm_dict(arm, plan["key"])],
+        yield from self.play("insert", [self.arm_dict(arm, plan["pre"]), self.arm_dict(arm, plan["key"])],
                              scale=0.5)
         self.say(f"closing to {posture}")
         yield from self.hand_to(arm, posture, 0.8)
@@ -321,6 +425,12 @@ class GraspMotion(MotionBehaviour):
         yield from self.wait(1.0)
         self.say("done")
         return Status.SUCCESS
+
+
+def _raised(pose: np.ndarray, dz: float) -> np.ndarray:
+    out = pose.copy()
+    out[2, 3] += dz
+    return out
 
 
 class DeliverMotion(MotionBehaviour):
@@ -339,7 +449,7 @@ class DeliverMotion(MotionBehaviour):
             q_above = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, 0.06], key_ee)], q_key)
             if q_above is None:
                 return ["pose above the hand unreachable"]
-            route, problems = _route(w, arm, start, q_above, checks)
+            route, problems = _route(w, arm, start, q_above, checks, from_contact=True)
             if problems:
                 return problems
             q_back = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, 0.10], key_ee)], q_key)
