@@ -18,6 +18,9 @@ class SkillGraphError(Exception):
     """Root of every error skillgraph raises on purpose."""
 
     exit_code = 1
+    # Raised before anything moves and no retry can change it (infeasible target, no
+    # checkpoint): the executor records a refusal and goes to the node's alternatives.
+    refusal = False
 
 
 class RegistryError(SkillGraphError):
@@ -81,9 +84,10 @@ class ObjectNotFoundError(PlanningError):
 
     exit_code = 7
 
-    def __init__(self, requested: str, visible: Iterable[str]):
-        self.requested, self.visible = requested, sorted(visible)
-        super().__init__(f"no {requested!r} in view; I can see: {_names(self.visible)}")
+    def __init__(self, requested: str, visible: Iterable[str], note: str = ""):
+        self.requested, self.visible, self.note = requested, sorted(visible), note
+        super().__init__(f"no {requested!r} in view; I can see: {_names(self.visible)}"
+                         + (f" ({note})" if note else ""))
 
 
 class AmbiguousTargetError(PlanningError):
@@ -103,6 +107,7 @@ class InfeasibleError(SkillGraphError):
     """A target or path violates kinematic limits, reach or collision constraints."""
 
     exit_code = 9
+    refusal = True
 
     def __init__(self, what: str, violations: Iterable[str]):
         self.what, self.violations = what, list(violations)
@@ -119,6 +124,7 @@ class CheckpointError(SkillGraphError):
     """A checkpoint is missing, corrupt or does not fit the skill and robot."""
 
     exit_code = 11
+    refusal = True
 
 
 class BackendError(SkillGraphError):

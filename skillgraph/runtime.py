@@ -15,7 +15,7 @@ from typing import Literal
 
 from pydantic import BaseModel, Field
 
-from skillgraph.errors import ExecutionError, InfeasibleError, SkillGraphError
+from skillgraph.errors import ExecutionError, SkillGraphError
 from skillgraph.graph import Invocation, SkillGraph
 from skillgraph.planning import Failure, Planner, PlanningContext
 from skillgraph.predicates import Not
@@ -156,12 +156,12 @@ class Executor:
                     behaviour = world.behaviour(skill, params)
                     behaviour.setup()
                 status = self._tick(behaviour)
-            except InfeasibleError as e:  # refused before moving: retrying cannot help
-                nrep.attempts.append(AttemptReport(invocation=str(inv), status="refused",
-                                                   seconds=time.perf_counter() - t0, reason=str(e)))
-                self.on_event(f"{node_id} {name}: refused, {e}")
-                return False
             except SkillGraphError as e:
+                if e.refusal:  # refused before moving: retrying cannot help
+                    nrep.attempts.append(AttemptReport(invocation=str(inv), status="refused",
+                                                       seconds=time.perf_counter() - t0, reason=str(e)))
+                    self.on_event(f"{node_id} {name}: refused, {e}")
+                    return False
                 status, behaviour.feedback_message = Status.FAILURE, str(e)
             reason = ""
             if status == Status.SUCCESS:

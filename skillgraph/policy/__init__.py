@@ -9,7 +9,7 @@ from skillgraph.policy.augment import AugmentConfig, photometric_augment
 from skillgraph.policy.checkpoint import load_checkpoint, read_meta, save_checkpoint
 from skillgraph.policy.configuration_rasnet import GMMConfig, RASNetConfig
 from skillgraph.policy.data import DemoDataset, dataset_hash, resize_frames
-from skillgraph.policy.errors import OutOfDistributionError, PolicyInputError
+from skillgraph.policy.errors import DatasetError, OutOfDistributionError, PolicyInputError
 from skillgraph.policy.gmm import ActionGMM, Refinement
 from skillgraph.policy.metadata import (
     CheckpointMeta,
@@ -24,7 +24,8 @@ from skillgraph.policy.training import EpochRecord, TrainConfig, TrainResult, tr
 from skillgraph.policy.wkv import wkv_loop, wkv_scan
 
 __all__ = [
-    "ActionGMM", "AdaptiveSpikeNeuron", "AugmentConfig", "CheckpointMeta", "DatasetInfo",
+    "ActionGMM", "AdaptiveSpikeNeuron", "AugmentConfig", "CheckpointMeta", "DatasetError",
+    "DatasetInfo",
     "DemoDataset", "EpochRecord", "GMMConfig", "InputContract", "OutOfDistributionError",
     "PolicyInputError", "Prediction", "RASNet", "RASNetConfig", "RASNetPolicy", "Refinement",
     "SpikeResult", "StageFeatures", "TargetNormalisation", "TrainConfig", "TrainResult",

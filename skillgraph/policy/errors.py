@@ -40,3 +40,12 @@ class OutOfDistributionError(SkillGraphError):
             f"{log_likelihood:.2f} < threshold {threshold:.2f} ({calibration}); nearest component "
             f"{component} at Mahalanobis distance {mahalanobis:.2f}"
         )
+
+
+class DatasetError(SkillGraphError):
+    """A demonstration dataset is missing, malformed, or does not fit the request.
+
+    Also raised when an evaluation would run on scenes (seeds) the checkpoint was trained on.
+    """
+
+    exit_code = 15

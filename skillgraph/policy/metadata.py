@@ -78,6 +78,10 @@ class DatasetInfo(BaseModel):
     n_train: int
     n_val: int
     val_ids: list[str] | None = None
+    # where the demonstrations came from (set by ``skillgraph train``): the dataset folder and
+    # the scene seeds trained on, so an evaluation can refuse to run on seen scenes
+    source: str | None = None
+    seeds: list[int] | None = None
 
 
 class CheckpointMeta(BaseModel):

@@ -200,7 +200,8 @@ def train(dataset: DemoDataset, config: RASNetConfig, out_dir: str | Path, *, ro
           skill: str, joint_names: Sequence[str] | None = None,
           train_config: TrainConfig | None = None, resume: bool = True, progress: bool = True,
           state_dir: str | Path | None = None, keep_state: bool = False,
-          on_epoch_end: Callable[[EpochRecord], None] | None = None) -> TrainResult:
+          on_epoch_end: Callable[[EpochRecord], None] | None = None,
+          provenance: dict | None = None) -> TrainResult:
     """Train RASNet + GMM on ``dataset`` and write the checkpoint folder ``out_dir``.
 
     Args:
@@ -217,6 +218,8 @@ def train(dataset: DemoDataset, config: RASNetConfig, out_dir: str | Path, *, ro
         keep_state: Keep the state folder after success (to continue training later).
         on_epoch_end: Called after each epoch's state is saved; an exception it raises stops
             the run there (resumable).
+        provenance: Further :class:`DatasetInfo` fields for the checkpoint (``source``,
+            ``seeds``).
 
     Returns:
         A :class:`TrainResult`.
@@ -285,7 +288,8 @@ def train(dataset: DemoDataset, config: RASNetConfig, out_dir: str | Path, *, ro
     # --- the checkpoint: best weights + a GMM on every demonstrated target
     model.load_state_dict(best)
     policy = _make_policy(model, dataset, data, config, tcfg, state, stopped,
-                          dict(robot=robot, skill=skill, joint_names=names, data_hash=data_hash))
+                          dict(robot=robot, skill=skill, joint_names=names, data_hash=data_hash,
+                               provenance=dict(provenance or {})))
     policy.save(out_dir, extra_files={"loss_curve.png": _loss_curve_png(history,
                                                                         state.best_epoch)})
     if not keep_state and state_dir.exists():
@@ -338,7 +342,8 @@ def _make_policy(model: RASNet, dataset: DemoDataset, data: _Data, config: RASNe
         dataset=DatasetInfo(hash=what["data_hash"], n_samples=len(dataset),
                             n_train=len(data.train_idx), n_val=len(va),
                             val_ids=[dataset.ids[i] for i in va]
-                            if dataset.ids is not None else None),
+                            if dataset.ids is not None else None,
+                            **what.get("provenance", {})),
         training={**tcfg.model_dump(mode="json"), "epochs_run": state.epoch,
                   "best_epoch": state.best_epoch, "stopped_early": stopped,
                   "torch": torch.__version__, "threads": torch.get_num_threads()},

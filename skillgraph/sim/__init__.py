@@ -30,6 +30,7 @@ from skillgraph.sim.pose import Pose, look_at
 from skillgraph.sim.scene import (
     SCENES,
     Beside,
+    Near,
     ObjectEntry,
     Scene,
     SceneObject,
@@ -42,6 +43,7 @@ from skillgraph.sim.scene import (
 __all__ = [
     "BBox",
     "Beside",
+    "Near",
     "CATALOG",
     "Camera",
     "Frame",

@@ -37,7 +37,10 @@ class ExpertPolicy:
     """Key poses from the simulator's ground truth (object poses and sizes)."""
 
     name = "expert"
-    max_candidates = 200  # poses tried by IK per key pose
+    max_candidates = 400  # poses tried by IK per key pose
+    top_grasp_heights_m = (0.025, 0.015, 0.035)  # grasp frame above the object's centre
+    top_grasp_ahead_m = 0.01  # toward the fingertips (centred: the puck slips out, 0/3 seeds)
+    pinch_heights_m = (0.005, 0.008, 0.012)  # pinch point above the object's bottom
     max_checked = 40  # of those, checked by the motion (cheap checks first; path searches are budgeted)
 
     def __init__(self) -> None:
@@ -82,12 +85,15 @@ class ExpertPolicy:
             # thumb and index close across one of the object's horizontal sides, at mid-height
             frame = world.profile.arms[params.arm].ee_frame.replace("grasp", "pinch")
             for rot in self._top_rotations(world, params.arm, pose, corners, pinch=True):
-                for dz in (0.0, 0.004, 0.008):  # the lowest height whose fingertips clear the table
-                    yield frame, _pose(rot, np.r_[centre[:2], 0.5 * (top_z + bottom_z) + dz])
+                for h in self.pinch_heights_m:  # the lowest whose fingertips clear the table
+                    yield frame, _pose(rot, np.r_[centre[:2], bottom_z + h])
         else:  # top-down power grasp of a low, roughly round object: the hand's yaw is free
+            # The closing fingers sweep down 2-4 cm below the grasp frame and pull the object
+            # toward the thumb: the frame sits above the object and a little toward the fingers.
             for rot in self._top_rotations(world, params.arm, pose, corners, pinch=False):
-                for dz in (0.0, 0.008, 0.016, 0.024):
-                    yield None, _pose(rot, np.r_[centre[:2], 0.5 * (top_z + bottom_z) + dz])
+                for dz in self.top_grasp_heights_m:
+                    yield None, _pose(rot, np.r_[centre[:2], 0.5 * (top_z + bottom_z) + dz]
+                                      + rot[:, 0] * self.top_grasp_ahead_m)
 
     @staticmethod
     def _top_rotations(world, arm: str, pose, corners, pinch: bool):
@@ -182,16 +188,30 @@ class ExpertPolicy:
                                                 [0.0, 1.0, 0.0], ee[:3, 1])
 
     def pour_candidates(self, skill, params, world):
-        """The held bottle's mouth above the cup, still upright (the motion tilts it)."""
+        """Where to hold the bottle upright so that, once the motion has tilted it about the
+        fingers' axis (a turn about the grasp point), its mouth is a few cm above the cup's
+        centre: the cup straight ahead of the palm or behind the hand (the wrist rolls further
+        one way), the hand turned about the cup by up to 45 deg either way."""
+        from skillgraph.sim.motion import PourMotion
+
         ee = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].ee_frame)
-        bottle = np.array(world.scene.pose(params.obj).position)
         cup = np.array(world.scene.pose(params.into).position)
         cup_top = world.scene.box_corners(params.into)[:, 2].max()
-        offset = ee[:3, 3] - bottle
-        bottle_half = bottle[2] - world.scene.box_corners(params.obj)[:, 2].min()
-        toward = cup[:2] - np.array(world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].joints[0])[:2, 3])
-        toward /= np.linalg.norm(toward)
-        for back in (0.09, 0.07, 0.11):
-            for lift in (0.03, 0.06):
-                goal = np.r_[cup[:2] - toward * back, cup_top + bottle_half + lift]
-                yield None, _pose(ee[:3, :3], goal + offset)
+        mouth = world.scene.box_corners(params.obj)[:, 2].max() - ee[2, 3]  # above the grasp
+        tilt = PourMotion.tilt_rad
+        z0 = np.r_[ee[:2, 2], 0.0]
+        z0 /= np.linalg.norm(z0)
+        for turn in sorted(range(-3, 4), key=abs):
+            r = _rotation_z(math.radians(15 * turn))
+            z = r @ z0
+            for ahead in (1.0, -1.0):
+                for above in (0.03, 0.05):
+                    for reach in (1.0, 0.85, 1.15):
+                        xy = cup[:2] - ahead * z[:2] * mouth * math.sin(tilt) * reach
+                        height = cup_top + above - mouth * math.cos(tilt)
+                        yield None, _pose(r @ ee[:3, :3], np.r_[xy, height])
+
+
+def _rotation_z(a: float) -> np.ndarray:
+    c, s_ = math.cos(a), math.sin(a)
+    return np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])

@@ -332,8 +332,27 @@ def _upright_target(position: np.ndarray, key_ee: np.ndarray):
     return Target.axis_aligned(position, [0.0, 1.0, 0.0], key_ee[:3, 1])
 
 
-def _ik(policy, world, arm: str, pose: np.ndarray, seed: np.ndarray, frame: str | None = None):
-    return _continue(world, arm, [_pose_target(pose)], seed)
+def _ik(policy, world, arm: str, pose: np.ndarray, seed: np.ndarray, step_rad: float = 0.08):
+    """Continuation IK to a full pose, turning the hand in steps of at most ``step_rad`` along
+    the shortest rotation (the plain continuation keeps the goal's orientation from the first
+    step, which a large turn, e.g. a pour's tilt, does not survive)."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    ee = world.profile.arms[arm].ee_frame
+    start = world.model.frame_pose(seed, ee)
+    rots = Rotation.from_matrix(np.stack([start[:3, :3], pose[:3, :3]]))
+    angle = float((rots[0].inv() * rots[1]).magnitude())
+    n = max(1, math.ceil(angle / step_rad))
+    slerp = Slerp([0.0, 1.0], rots)
+    q = seed
+    for k in range(1, n + 1):
+        t = np.eye(4)
+        t[:3, :3] = slerp(k / n).as_matrix()
+        t[:3, 3] = start[:3, 3] + (pose[:3, 3] - start[:3, 3]) * k / n
+        q = _continue(world, arm, [_pose_target(t)], q)
+        if q is None:
+            return None
+    return q
 
 
 class GraspMotion(MotionBehaviour):
@@ -478,6 +497,7 @@ class PourMotion(MotionBehaviour):
     """Bring the held bottle beside the cup, tilt it until it pours, hold, level it again."""
 
     tilt_rad = math.radians(115.0)
+    tilt_speed = 0.25  # fraction of the profile's joint limits
 
     def run(self):
         w, p = self.world, self.params
@@ -490,11 +510,15 @@ class PourMotion(MotionBehaviour):
         def check(arm_, frame, target, q_key):
             key_ee = w.model.frame_pose(q_key, ee)
             cup = np.array(w.scene.pose(p.into).position)
-            axis = np.cross([0.0, 0.0, 1.0], np.r_[cup[:2] - key_ee[:2, 3], 0.0])
-            axis /= np.linalg.norm(axis)
+            # Tilt about the fingers' axis (the forearm's roll: the wrist turns furthest that
+            # way), the way that tips the bottle's top toward the cup.
+            axis = key_ee[:3, 0] / np.linalg.norm(key_ee[:3, 0])
+            up = key_ee[:3, 1] * np.sign(key_ee[2, 1])
+            to_cup = np.r_[cup[:2] - key_ee[:2, 3], 0.0]
+            sign = 1.0 if (_rotation(axis, 0.5) @ up) @ to_cup > (_rotation(axis, -0.5) @ up) @ to_cup else -1.0
             tilts, seed = [], q_key
             for frac in (0.35, 0.7, 1.0):
-                r = _rotation(axis, self.tilt_rad * frac)
+                r = _rotation(axis, sign * self.tilt_rad * frac)
                 pose = key_ee.copy()
                 pose[:3, :3] = r @ key_ee[:3, :3]
                 q = _ik(w.policy, w, arm, pose, seed)
@@ -514,8 +538,9 @@ class PourMotion(MotionBehaviour):
         self.say(f"bringing the {p.obj} to the {p.into}")
         yield from self.play("approach", [self.arm_dict(arm, start), self.arm_dict(arm, key)])
         self.say("tilting")
+        # slowly: a fast turn flings the drops out of the bottle before its mouth is over the cup
         yield from self.play("tilt", [self.arm_dict(arm, key)] + [self.arm_dict(arm, q) for q in plan["tilts"]],
-                             scale=0.4)
+                             scale=self.tilt_speed)
         yield from self.wait(2.0)
         self.say("levelling")
         yield from self.play("level", [self.arm_dict(arm, plan["tilts"][-1]), self.arm_dict(arm, key)],

@@ -33,6 +33,7 @@ from skillgraph.sim.pose import Pose, quat_from_rpy
 from skillgraph.sim.spec import (
     SCENES,
     Beside,
+    Near,
     ObjectEntry,
     SceneSpec,
     TableSpec,
@@ -174,7 +175,9 @@ def build_scene(client: SimClient, spec: SceneSpec | str, workspace: Workspace, 
     models = {e.scene_name: make_object(e.item, e.scene_name) for e in included}
     anchors = [e for e in included if e.beside is None]
     # The hand first (its spot is nearly fixed), then large footprints first (they pack better).
-    anchors.sort(key=lambda e: (models[e.scene_name].hover_m is None, -_area(models[e.scene_name])))
+    # Objects kept near another go after it.
+    anchors.sort(key=lambda e: (models[e.scene_name].hover_m is None, e.near is not None,
+                                -_area(models[e.scene_name])))
 
     layout = _Layout(spec, workspace, top_x, top_y, rng, seed)
     poses: dict[str, Pose] = {}
@@ -238,6 +241,8 @@ class _Layout:
                 continue
             if not fits(fp, self.placed, clearance):
                 continue
+            if entry.near is not None and not self._near(fp, entry.near):
+                continue
             extra = [self._beside(e.beside, models[e.scene_name], fp) for e in group]
             if all(
                 within(f, self.top_x, self.top_y)
@@ -262,6 +267,12 @@ class _Layout:
         for e, f in zip(group, extra, strict=True):
             out[e.scene_name] = self._pose(models[e.scene_name], f)
         return out
+
+    def _near(self, fp: Footprint, rule) -> bool:
+        anchor = next((p for p in self.placed if p.name == rule.of), None)
+        if anchor is None:  # the anchor was left out of this seed's scene
+            return True
+        return math.hypot(fp.x - anchor.x, fp.y - anchor.y) <= rule.max_m
 
     def _draw(self, entry: ObjectEntry, model: SimObject) -> tuple[float, float, float]:
         rng = self.rng

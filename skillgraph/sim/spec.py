@@ -37,6 +37,13 @@ class Beside(_Strict):
     gap_m: float = Field(default=0.01, ge=0.0, le=0.2)  # free space between the two (m)
 
 
+class Near(_Strict):
+    """Keep an object's centre within ``max_m`` of another's (a cup one arm can pour into)."""
+
+    of: str  # scene name of the anchor object (placed first)
+    max_m: float = Field(gt=0.0, le=1.0)
+
+
 class ObjectEntry(_Strict):
     """One object of a scene."""
 
@@ -47,6 +54,7 @@ class ObjectEntry(_Strict):
     xy_m: Vec2 | None = None
     yaw_rad: float | None = None
     beside: Beside | None = None
+    near: Near | None = None
 
     @field_validator("item")
     @classmethod
@@ -114,6 +122,8 @@ class SceneSpec(_Strict):
                 raise ValueError(f"{e.scene_name}.beside.of: {e.beside.of!r} is not in {names}")
             if e.beside is not None and e.beside.of == e.scene_name:
                 raise ValueError(f"{e.scene_name} cannot be placed beside itself")
+            if e.near is not None and (e.near.of not in names or e.near.of == e.scene_name):
+                raise ValueError(f"{e.scene_name}.near.of: {e.near.of!r} is not another object of {names}")
         if self.water is not None:
             by_name = {e.scene_name: e for e in self.objects}
             inside = by_name.get(self.water.inside)
@@ -146,6 +156,10 @@ class SceneSpec(_Strict):
         kept = [e for e in self.objects if e.scene_name in names]
         kept = [
             e.model_copy(update={"beside": None}) if e.beside and e.beside.of not in names else e
+            for e in kept
+        ]
+        kept = [  # a placement rule relative to a removed object goes with it
+            e.model_copy(update={"near": None}) if e.near and e.near.of not in names else e
             for e in kept
         ]
         water = self.water if self.water and self.water.inside in names else None
@@ -203,9 +217,16 @@ SCENES: dict[str, SceneSpec] = {
             "box",
             ObjectEntry(item="mug", p_include=0.5),
         ],
+        # a hand's width between footprints: a bar keeps its glasses apart, and a 6-DoF arm with
+        # a dexterous hand cannot reach between objects packed 2 cm apart
+        clearance_m=0.05,
     ),
+    # The cup within reach of the arm that takes the bottle: one arm pours, there is no
+    # hand-to-hand pass.
     "pour": SceneSpec(
-        name="pour", objects=["bottle", "cup"], water=WaterSpec(inside="bottle", count=30)
+        name="pour",
+        objects=["bottle", ObjectEntry(item="cup", near=Near(of="bottle", max_m=0.25))],
+        water=WaterSpec(inside="bottle", count=30),
     ),
 }
 """The named scenes: ``bar`` (drinks, tissue, squashed can, the human hand, 1-2 distractors) and

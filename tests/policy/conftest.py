@@ -17,6 +17,16 @@ from skillgraph.policy.synthetic import square_dataset
 JOINTS = [f"arm_joint_{i}" for i in range(6)]
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _one_thread():
+    """One torch thread: on a 2-core machine two threads fight each other (146 s vs 11 s for
+    the synthetic training test when the machine is busy)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture(autouse=True)
 def _seed():
     torch.manual_seed(0)

@@ -54,9 +54,9 @@ def test_bar_layout(workspace, seed):
                 assert workspace.y_m[0] <= y <= workspace.y_m[1], name
                 assert scene.box_corners(name)[:, 2].min() == pytest.approx(table_top, abs=0.005)
             fps.append(footprint(obj, x, y, pose.yaw()))
-        for i, a in enumerate(fps):  # non-overlapping, even after settling
+        for i, a in enumerate(fps):  # a hand's width apart (settling may shift them a little)
             for b in fps[i + 1 :]:
-                assert gap(a, b) > 0.0, (a.name, b.name)
+                assert gap(a, b) > 0.04, (a.name, b.name)
         for can in ("fanta", "sprite"):
             axis = quat_to_matrix(scene.pose(can).orientation)[:, 2]
             assert axis[2] > math.cos(math.radians(3)), can  # upright
@@ -146,3 +146,15 @@ def test_spec_validation():
     assert pour.water is not None and pour.water.inside == "bottle"
     assert pour.without("bottle").water is None
     assert "hand" in pour.with_objects("hand").names()
+
+
+@pytest.mark.sim
+@pytest.mark.parametrize("seed", range(8))
+def test_pour_cup_stays_near_the_bottle(workspace, seed):
+    p = _poses("pour", workspace, seed)
+    assert math.dist(p["cup"].position[:2], p["bottle"].position[:2]) <= 0.25
+
+
+def test_near_must_name_another_object():
+    with pytest.raises(ValidationError, match="near.of"):
+        SceneSpec(name="x", objects=[{"item": "cup", "near": {"of": "bottle", "max_m": 0.2}}])

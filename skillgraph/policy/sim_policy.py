@@ -1,0 +1,162 @@
+"""The ``rasnet`` policy for simulated worlds: a skill's key pose from its checkpoint and the frame.
+
+It has the interface of :class:`skillgraph.sim.expert.ExpertPolicy`: ``key_pose(skill, params,
+world, check)``. It renders the world's head camera, predicts the joint vector with the skill's
+checkpoint (RASNet, then the GMM refinement), puts the predicted joints of the arm the skill
+runs on into the current configuration, and has the motion check that configuration (the
+motion fills its plan from the check). A refused check raises
+:class:`~skillgraph.errors.InfeasibleError` with the check's reasons; a missing or mismatched
+checkpoint raises :class:`~skillgraph.errors.CheckpointError`. It never falls back to another
+policy or a default pose.
+
+Checkpoint lookup, for skill ``S`` (checkpoint name ``C`` = ``S.checkpoint`` or its name) on
+robot ``R``: a path given for ``S`` to the constructor; else, in each root, ``<root>/R/C`` and
+then ``<root>/C``, the roots being those in ``$SKILLGRAPH_CHECKPOINTS`` (``os.pathsep``
+separated), ``./checkpoints`` (where ``skillgraph train`` writes), and the ``checkpoints``
+folder beside the skill's module (the built-ins ship theirs in ``skills/checkpoints/C``). The
+first folder whose ``config.json`` is for ``S`` and ``R`` wins.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from skillgraph.errors import CheckpointError, InfeasibleError
+from skillgraph.policy.errors import OutOfDistributionError
+
+ENV_ROOTS = "SKILLGRAPH_CHECKPOINTS"
+
+
+def checkpoint_name(skill) -> str:
+    return getattr(skill, "checkpoint", None) or skill.name
+
+
+def checkpoint_roots(skill) -> list[Path]:
+    """Folders searched for ``skill``'s checkpoint, in order."""
+    roots = [Path(p).resolve() for p in os.environ.get(ENV_ROOTS, "").split(os.pathsep) if p]
+    roots.append(Path("checkpoints").resolve())
+    module = sys.modules.get(type(skill).__module__)
+    if module is not None and getattr(module, "__file__", None):
+        roots.append(Path(module.__file__).resolve().parent / "checkpoints")
+    return roots
+
+
+def find_checkpoint(skill, robot: str) -> Path:
+    """Find the checkpoint folder of ``skill`` (a Skill) for ``robot`` (a profile name).
+
+    Raises:
+        CheckpointError: none found, or only checkpoints of another skill or robot.
+
+    """
+    from skillgraph.policy.checkpoint import read_meta
+
+    name = checkpoint_name(skill)
+    roots, rejected = checkpoint_roots(skill), []
+    for root in roots:
+        for folder in (root / robot / name, root / name):
+            if not (folder / "config.json").is_file():
+                continue
+            meta = read_meta(folder)
+            if meta.skill == skill.name and meta.robot == robot:
+                return folder
+            rejected.append(f"{folder} (skill {meta.skill!r}, robot {meta.robot!r})")
+    if rejected:
+        raise CheckpointError(f"no checkpoint of {skill.name!r} for robot {robot!r}; found only "
+                              + "; ".join(rejected))
+    raise CheckpointError(f"no checkpoint of {skill.name!r} for robot {robot!r} in "
+                          f"{', '.join(map(str, roots))} (as {robot}/{name} or {name}); train "
+                          f"one with `skillgraph train {skill.name} --robot {robot}`")
+
+
+class RASNetSimPolicy:
+    """Key poses from RASNet-GMM checkpoints, one per skill.
+
+    Args:
+        checkpoints: skill name -> checkpoint folder (or an already loaded
+            :class:`~skillgraph.policy.RASNetPolicy`), overriding the lookup.
+        gmm_mode: GMM refinement (``snap``, ``none``, ``gate``, ``blend``); default: each
+            checkpoint's own.
+
+    """
+
+    name = "rasnet"
+
+    def __init__(self, checkpoints: dict | None = None, gmm_mode: str | None = None):
+        from skillgraph.policy.policy import RASNetPolicy
+
+        self.checkpoints: dict[str, Path] = {}
+        self._given: dict[str, RASNetPolicy] = {}
+        for skill, v in (checkpoints or {}).items():
+            if isinstance(v, RASNetPolicy):
+                self._given[skill] = v
+            else:
+                self.checkpoints[skill] = Path(v)
+        self.gmm_mode = gmm_mode
+        self._loaded: dict[tuple[str, str], RASNetPolicy] = {}
+        self.last = None  # the last Prediction, for reports and tests
+
+    def policy_for(self, skill, robot: str):
+        """Return the loaded :class:`~skillgraph.policy.RASNetPolicy` of ``skill`` on ``robot``.
+
+        Raises:
+            CheckpointError: none found, or one for another skill or robot.
+
+        """
+        from skillgraph.policy.checkpoint import load_checkpoint
+
+        key = (skill.name, robot)
+        if key in self._loaded:
+            return self._loaded[key]
+        given = self._given.get(skill.name)
+        if given is not None:
+            if (given.skill, given.robot) != key:
+                raise CheckpointError(f"the policy given for {skill.name!r} is for "
+                                      f"{given.skill!r} on robot {given.robot!r}, expected "
+                                      f"{skill.name!r} on {robot!r}")
+            policy = given
+        else:
+            path = self.checkpoints.get(skill.name) or find_checkpoint(skill, robot)
+            policy = load_checkpoint(path, expect_skill=skill.name, expect_robot=robot)
+        self._loaded[key] = policy
+        return policy
+
+    def key_pose(self, skill, params, world, check):
+        """Predict ``skill``'s key pose from the head camera and have the motion check it.
+
+        Raises:
+            CheckpointError: no checkpoint, or one whose joints do not cover the arm.
+            InfeasibleError: the check refused the prediction, or the GMM gate did.
+
+        """
+        from skillgraph.sim.motion import KeyPose
+
+        robot = world.profile.name
+        policy = self.policy_for(skill, robot)
+        arm = params.arm
+        joints = list(world.profile.arms[arm].joints)
+        missing = [j for j in joints if j not in policy.joint_names]
+        if missing:
+            raise CheckpointError(
+                f"checkpoint of {skill.name!r} predicts {', '.join(policy.joint_names)}, not the "
+                f"{arm} arm's {', '.join(missing)}; train it on demonstrations with that arm")
+        what = skill.describe(params)
+        try:
+            pred = policy.predict(world.observe().rgb, mode=self.gmm_mode)
+        except OutOfDistributionError as e:
+            raise InfeasibleError(f"{what} (rasnet proposal)", [str(e)]) from None
+        self.last = pred
+        values = dict(zip(policy.joint_names, pred.a_star, strict=True))
+        q_arm = np.array([values[j] for j in joints], dtype=np.float64)
+        q = world.q_full()
+        for j, v in zip(joints, q_arm, strict=True):
+            q[world.model.index(j)] = v
+        problems = check(arm, None, None, q)
+        if problems:
+            raise InfeasibleError(f"{what} (rasnet proposal)", problems[:3])
+        return KeyPose(arm, q_arm, self.name, {"component": pred.component,
+                                              "mahalanobis": pred.mahalanobis,
+                                              "log_likelihood": pred.log_likelihood})

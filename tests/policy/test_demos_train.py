@@ -1,0 +1,67 @@
+"""Training a checkpoint from a collected dataset (a stand-in for the simulator collects it)."""
+
+import pytest
+from demos_fakes import FakeRunner, one_thread  # noqa: F401
+
+from skillgraph.demos import collect, train_skill
+from skillgraph.errors import CheckpointError, UnknownNameError
+from skillgraph.policy import RASNetConfig, TrainConfig, load_checkpoint
+from skillgraph.policy.errors import DatasetError
+
+TINY = RASNetConfig(image_width=32, image_height=32, channels=(8, 16, 16, 32), head_channels=8)
+FAST = TrainConfig(batch_size=4, lr=2e-3, warmup_epochs=0, patience=0)
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("demos") / "side_grasp"
+    collect("side_grasp", "humanoid", 9, out_dir=root, run_episode=FakeRunner(fail={5}))
+    return root
+
+
+def fit(data, out, **kw):
+    kw = {"epochs": 2, "config": TINY, "train_config": FAST, "progress": False, **kw}
+    return train_skill("side_grasp", "humanoid", data, out, **kw)
+
+
+@pytest.fixture(scope="module")
+def trained(data, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ck") / "side_grasp"
+    return (out, *fit(data, out, demos=8))
+
+
+def test_train_lowers_the_loss_and_saves_a_loadable_checkpoint(data, trained):
+    out, res, d = trained
+    assert res.epochs_run == 2 and res.history[-1].train_loss < res.history[0].train_loss
+    policy = load_checkpoint(out, expect_skill="side_grasp", expect_robot="humanoid")
+    assert policy.joint_names == d.joint_names and len(d.joint_names) == 12
+    info = policy.meta.dataset
+    assert info.n_samples == 8 and info.seeds == d.seeds == [0, 1, 2, 3, 4, 6, 7, 8]
+    assert info.source == str(data.resolve()) and info.hash.startswith("sha256:")
+    assert policy.predict(d.dataset.frames[0]).a_star.shape == (12,)
+    assert (out / "loss_curve.png").is_file() and not out.with_name(out.name + ".state").exists()
+
+
+def test_existing_files_are_never_replaced_silently(data, trained, tmp_path):
+    out = trained[0]
+    before = (out / "model.safetensors").read_bytes()
+    with pytest.raises(CheckpointError, match="--overwrite"):
+        fit(data, out)
+    assert (out / "model.safetensors").read_bytes() == before
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("keep")
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        fit(data, tmp_path / "mine", overwrite=True)
+    assert (tmp_path / "mine" / "notes.txt").read_text() == "keep"
+
+
+def test_bad_requests(data, tmp_path):
+    with pytest.raises(UnknownNameError, match="unknown skill 'wave'"):
+        train_skill("wave", data_dir=data)
+    with pytest.raises(DatasetError, match="of 'side_grasp', not 'lift_up'"):
+        train_skill("lift_up", "humanoid", data, tmp_path / "x", progress=False)
+    with pytest.raises(DatasetError, match="no demonstration dataset"):
+        fit(tmp_path / "none", tmp_path / "x")
+    with pytest.raises(DatasetError, match="9 episodes, 40 asked"):
+        fit(data, tmp_path / "x", demos=40)
+    assert not (tmp_path / "x").exists()

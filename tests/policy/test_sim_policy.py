@@ -1,0 +1,118 @@
+"""The ``rasnet`` policy adapter: checkpoint lookup, joint mapping, refusals (no simulator)."""
+
+import numpy as np
+import pytest
+from demos_fakes import LEFT, PROFILE, RIGHT, make_policy, one_thread  # noqa: F401
+
+from skillgraph.errors import CheckpointError, InfeasibleError
+from skillgraph.policy.sim_policy import ENV_ROOTS, RASNetSimPolicy, find_checkpoint
+from skillgraph.registry import skills
+from skillgraph.world import Observation
+
+
+class FakeModel:
+    def __init__(self, names):
+        self.names = names
+
+    def index(self, joint):
+        return self.names.index(joint)
+
+
+class FakeWorld:
+    """What the adapter reads of a SimWorld: profile, model, q_full, observe."""
+
+    def __init__(self, profile=PROFILE):
+        self.profile = profile
+        self.model = FakeModel(["torso"] + RIGHT + LEFT + ["head"])
+        rgb = np.random.default_rng(1).integers(0, 255, (48, 64, 3), dtype=np.uint8)
+        self.obs = Observation(rgb=rgb, camera="head")
+
+    def observe(self):
+        return self.obs
+
+    def q_full(self):
+        return np.full(len(self.model.names), 0.25)
+
+
+class Check:
+    def __init__(self, problems=()):
+        self.problems, self.calls = list(problems), []
+
+    def __call__(self, arm, frame, target, q):
+        self.calls.append((arm, frame, target, q.copy()))
+        return self.problems
+
+
+def params(arm):
+    return skills.get("side_grasp").params({"obj": "fanta", "arm": arm})
+
+
+@pytest.mark.parametrize("arm", ["right", "left"])
+def test_prediction_maps_to_the_arms_joints(arm):
+    policy, world, check = make_policy(), FakeWorld(), Check()
+    kp = RASNetSimPolicy({"side_grasp": policy}, gmm_mode="none").key_pose(
+        skills.get("side_grasp"), params(arm), world, check)
+    a_in = dict(zip(policy.joint_names, policy.predict_a_in(world.obs.rgb[None])[0],
+                    strict=True))
+    joints = RIGHT if arm == "right" else LEFT
+    assert kp.arm == arm and kp.source == "rasnet"
+    assert np.allclose(kp.q_arm, [a_in[j] for j in joints])
+    ((c_arm, frame, target, q),) = check.calls
+    assert (c_arm, frame, target) == (arm, None, None)
+    names = world.model.names
+    for j in names:  # the arm's joints from the prediction, every other joint as it was
+        assert q[names.index(j)] == pytest.approx(a_in[j] if j in joints else 0.25)
+
+
+def test_snap_returns_a_demonstrated_mean():
+    policy = make_policy()
+    kp = RASNetSimPolicy({"side_grasp": policy}, gmm_mode="snap").key_pose(
+        skills.get("side_grasp"), params("right"), FakeWorld(), Check())
+    means = policy.gmm.means[:, 6:]
+    assert np.isclose(means, kp.q_arm).all(axis=1).any()
+
+
+def test_a_refused_check_raises_with_its_reasons():
+    with pytest.raises(InfeasibleError, match="r_index_distal hits sprite"):
+        RASNetSimPolicy({"side_grasp": make_policy()}).key_pose(
+            skills.get("side_grasp"), params("right"), FakeWorld(),
+            Check(["r_index_distal hits sprite (4 mm deep)"]))
+
+
+def test_mismatched_checkpoints_are_refused():
+    sk = skills.get("side_grasp")
+    with pytest.raises(CheckpointError, match="'desktop', expected 'side_grasp' on 'humanoid'"):
+        RASNetSimPolicy({"side_grasp": make_policy(robot="desktop")}).key_pose(
+            sk, params("right"), FakeWorld(), Check())
+    with pytest.raises(CheckpointError, match="not the left arm's l_shoulder_pitch"):
+        RASNetSimPolicy({"side_grasp": make_policy(joints=RIGHT)}).key_pose(
+            sk, params("left"), FakeWorld(), Check())
+
+
+def test_saved_checkpoint_of_another_robot_is_refused(tmp_path):
+    make_policy(robot="desktop").save(tmp_path / "ck")
+    with pytest.raises(CheckpointError, match="is for robot 'desktop', expected 'humanoid'"):
+        RASNetSimPolicy({"side_grasp": tmp_path / "ck"}).key_pose(
+            skills.get("side_grasp"), params("right"), FakeWorld(), Check())
+
+
+def test_lookup(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    sk = skills.get("side_grasp")
+    monkeypatch.setenv(ENV_ROOTS, str(tmp_path / "mine"))
+    with pytest.raises(CheckpointError, match="train one with `skillgraph train side_grasp"):
+        find_checkpoint(sk, "humanoid")
+    make_policy(robot="desktop").save(tmp_path / "mine" / "side_grasp")
+    with pytest.raises(CheckpointError, match="found only .*robot 'desktop'"):
+        find_checkpoint(sk, "humanoid")
+    assert find_checkpoint(sk, "desktop") == tmp_path / "mine" / "side_grasp"
+    make_policy().save(tmp_path / "checkpoints" / "humanoid" / "side_grasp")  # ./checkpoints
+    assert find_checkpoint(sk, "humanoid") == tmp_path / "checkpoints" / "humanoid" / "side_grasp"
+    make_policy().save(tmp_path / "mine" / "humanoid" / "side_grasp")  # the env root comes first
+    assert find_checkpoint(sk, "humanoid") == tmp_path / "mine" / "humanoid" / "side_grasp"
+
+
+def test_registered_as_a_policy():
+    from skillgraph.pipeline import policies
+
+    assert policies.get("rasnet") is RASNetSimPolicy and RASNetSimPolicy.name == "rasnet"
