@@ -1,25 +1,50 @@
 """The rule-based geometric planner (LGSS without a VLM): honest perception on the rendered pixels.
 
-Steps, each recorded in the plan's trace:
+Steps, each recorded in the plan's trace (and timed in ``plan.timings``):
 
-1. parse the request into target phrases and a goal;
-2. ground each phrase: find every object the vocabulary knows by colour and contour, and resolve
-   the phrase to exactly one of them (none -> say what is visible; several -> list them);
-3. segment the target (GrabCut from its box, seeded by its colour);
-4. read its geometry (metric height and width on the table plane, solidity, dents) -> shape;
-5. check the approaches: is anything within reach of the fingers beside it or in front of it;
-6. choose the skill by regression from the goal: among registered skills whose effects give
-   ``Holding(arm, obj)``, those whose preconditions hold in the perceived state, most specific
-   first, weighted by the shape's confidence; the others become the node's alternatives;
-7. emit the graph (grasp -> deliver, per target, in the order asked).
+1. ``parse`` the request into target phrases and a goal (deliver, pour, pick, put);
+2. ``look``: find every object the vocabulary knows by colour and contour, and every other
+   coloured region (unnamed things are obstacles, never targets);
+3. ``ground`` each phrase: resolve it to exactly one object (none -> say what is visible; several
+   -> list them), or to every match for "all the cans";
+4. ``segment`` the target (its colour region, or GrabCut from its box);
+5. ``shape``: read its geometry (metric height and width on the table plane, solidity, an opening
+   at the top) -> shape category with a confidence;
+6. ``approach``: is anything within reach of the fingers beside it, in front of it, above it;
+7. ``score`` every registered skill by geometric fit and feasibility, weighted by the shape's
+   confidence (:mod:`skillgraph_planners.scoring`), and ``choose`` the best; the other feasible
+   ones become the node's alternatives;
+8. the goal: a skill whose declared effects reach it (``Delivered`` for a delivery, ``Poured``
+   for a pour, then ``OnTable`` to put the bottle back down), found by regression over the
+   registered skills; "put X in Y" is refused with what was planned, since no skill (and no
+   predicate) puts an object into a container;
+9. ``graph``: grasp -> goal, per target, in the order asked.
+
+``RuleBasedConfig(geometry=False)`` is the semantic-only ablation (the paper's Table 1 baseline):
+the shape comes from the object's name (a can is a cylinder) and the approaches are assumed
+clear, so the skill follows from the name alone.
 """
 
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
+from typing import Literal
 
+import cv2
 import numpy as np
 from pydantic import BaseModel
+from skillgraph_planners import request as req
+from skillgraph_planners.perceive import (
+    ApproachConfig,
+    LookConfig,
+    Seen,
+    approaches,
+    look,
+    occluders,
+)
+from skillgraph_planners.scoring import score_skills
+from skillgraph_planners.vocabulary import VOCABULARY, Entry, match
 
 from skillgraph import (
     AmbiguousTargetError,
@@ -29,6 +54,7 @@ from skillgraph import (
     Holding,
     ObjectNotFoundError,
     OnTable,
+    Percept,
     Plan,
     Planner,
     PlanningContext,
@@ -43,28 +69,41 @@ from skillgraph import (
     Upright,
     skills,
 )
-from skillgraph.perception import ColourDetector, GrabCutSegmenter, attach_trim, classify, describe
-from skillgraph_planners import request as req
-from skillgraph_planners.vocabulary import VOCABULARY, Entry, match
+from skillgraph.perception import ColourDetector, GrabCutSegmenter, classify, describe, opening
 
 
 class RuleBasedConfig(BaseModel):
-    side_clearance_m: float = 0.10  # free radius around a target the wrapping fingers need
-    corridor_half_width_m: float = 0.07  # the hand's path from the robot side
+    # Approaches (m): see perceive.ApproachConfig
+    side_clearance_m: float = 0.10
+    corridor_half_width_m: float = 0.07
     corridor_length_m: float = 0.16
-    top_clearance_m: float = 0.05  # free radius a top-down grasp needs
+    top_clearance_m: float = 0.05
     shared_reach_m: float = 0.10  # |y| of the middle strip both arms reach
+    # Perception
+    segmenter: Literal["colour", "grabcut"] = "colour"  # the target's mask: its colour region, or
+    # GrabCut seeded by it
+    look: LookConfig = LookConfig()
+    # shape confidence factor for an object partly hidden by another (its cut edges are already
+    # left out of the outline measures, so by default no further discount)
+    occluded_confidence: float = 1.0
+    # Ablation: False = semantic only (shape from the name, approaches assumed clear)
+    geometry: bool = True
+
+    def approach(self) -> ApproachConfig:
+        return ApproachConfig(**self.model_dump(include=set(ApproachConfig.model_fields)))
 
 
-class Seen(BaseModel):
-    """One object found in the frame."""
+class StageClock:
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
 
-    model_config = {"arbitrary_types_allowed": True}
-    entry: Entry
-    box: tuple[int, int, int, int]
-    score: float
-    mask: np.ndarray
-    foot_xy_m: tuple[float, float] | None = None
+    @contextmanager
+    def stage(self, name: str):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
 
 
 class RuleBasedPlanner(Planner):
@@ -77,89 +116,429 @@ class RuleBasedPlanner(Planner):
         self.vocabulary = vocabulary
         self.detector, self.segmenter = ColourDetector(), GrabCutSegmenter()
 
-    # -- the steps ----------------------------------------------------------------------------
+    # -- the plan --------------------------------------------------------------------------------
 
     def plan(self, instruction: str, observation, context: PlanningContext) -> Plan:
-        t0 = time.perf_counter()
-        trace: list[TraceStep] = []
-        if observation.rgb is None:
-            raise PlanningError("the rule-based planner needs a camera frame; the observation has none")
+        percepts: dict[str, Percept] = {}
         try:
-            request = req.parse(instruction)
-        except ValueError as e:
-            raise PlanningError(str(e)) from None
-        trace.append(TraceStep(step="parse", detail=f"goal {request.goal}; targets {request.targets}"
-                               + (f"; into {request.into}" if request.into else ""),
-                               data={"goal": request.goal, "targets": request.targets}))
-        seen = self._look(observation)
-        trace.append(TraceStep(step="look", detail="visible: " + (", ".join(
-            f"{s.entry.name} at {list(s.box)}" for s in seen) or "nothing I know")))
-        state = context.state
+            return self._plan(instruction, observation, context, percepts)
+        except PlanningError as e:
+            e.percepts = percepts  # what it had perceived when it gave up (for evaluation)
+            raise
+
+    def _plan(self, instruction: str, observation, context: PlanningContext, percepts: dict) -> Plan:
+        t0 = time.perf_counter()
+        clock, trace = StageClock(), []
+        if observation.rgb is None:
+            raise PlanningError(
+                "the rule-based planner needs a camera frame; the observation has none"
+            )
+        with clock.stage("parse"):
+            try:
+                request = req.parse(instruction)
+            except ValueError as e:
+                raise PlanningError(str(e)) from None
+        trace.append(
+            TraceStep(
+                step="parse",
+                detail=f"goal {request.goal}; "
+                + ("every " if request.every else "")
+                + f"targets {request.targets}"
+                + (f"; into {request.into}" if request.into else ""),
+                data={"goal": request.goal, "targets": request.targets, "every": request.every},
+            )
+        )
+        with clock.stage("look"):
+            seen = self.look(observation)
+        trace.append(
+            TraceStep(
+                step="look",
+                detail="visible: "
+                + (", ".join(f"{s.name} at {list(s.box)}" for s in seen) or "nothing I know"),
+            )
+        )
         g = SkillGraph()
         prev: str | None = None
-        targets = []
+        targets: list[str] = []
+        planned: list[str] = []
         for phrase in request.targets:
-            target = self._ground(phrase, seen, context, trace)
-            targets.append(target.entry.name)
-            if request.goal == "deliver" and Delivered(target.entry.name, request.recipient) in state:
-                trace.append(TraceStep(step="skip", detail=f"{target.entry.name} was already delivered"))
-                continue
-            prev = self._fetch(g, prev, target, seen, observation, context, trace,
-                               deliver=request.goal == "deliver")
-            obj = target.entry.name
-            arm = self._holding_arm(g, prev, obj)
-            if request.goal == "deliver":
-                if not any(s.entry.recipient for s in seen):
+            with clock.stage("ground"):
+                found = self._ground(phrase, seen, context, trace, every=request.every)
+            for target in found:
+                obj = target.name
+                targets.append(obj)
+                if request.goal == "deliver" and Delivered(obj, request.recipient) in context.state:
+                    trace.append(TraceStep(step="skip", detail=f"{obj} was already delivered"))
+                    continue
+                hand = next((s for s in seen if s.recipient), None)
+                if request.goal == "deliver" and hand is None:
                     raise PlanningError(f"I see no hand to give the {obj} to")
-                prev = g.add("deliver", {"obj": obj, "to": request.recipient, "arm": arm},
-                             after=[prev] if prev else [], data={prev: "obj"} if prev else None)
-            else:
-                into = self._ground(request.into or "cup", seen, context, trace)
-                if Poured(obj, into.entry.name) not in state:
-                    prev = g.add("pour", {"obj": obj, "into": into.entry.name, "arm": arm},
-                                 after=[prev] if prev else [])
+                if request.goal == "deliver":
+                    percepts[hand.name] = Percept(hand.name, hand.box, hand.mask, "hand")
+                prev = self._fetch(
+                    g,
+                    prev,
+                    target,
+                    seen,
+                    observation,
+                    context,
+                    trace,
+                    clock,
+                    percepts,
+                    recipient=hand if request.goal == "deliver" else None,
+                )
+                arm = self._holding_arm(g, prev, obj)
+                planned.append(f"{obj}: {g.node(prev).skill}" if prev else obj)
+                if request.goal == "deliver":
+                    prev = self._goal(
+                        g,
+                        prev,
+                        Delivered(obj, hand.name),
+                        obj,
+                        arm,
+                        {"to": hand.name},
+                        State({Present(hand.name)}),
+                        trace,
+                    )
+                elif request.goal == "pour":
+                    prev = self._pour(
+                        g,
+                        prev,
+                        obj,
+                        arm,
+                        request,
+                        seen,
+                        observation,
+                        context,
+                        trace,
+                        clock,
+                        percepts,
+                    )
+        if request.goal == "put":
+            self._put(request, seen, context, trace, planned)
         if len(g) == 0:
             raise PlanningError(f"nothing left to do for {instruction!r}: it is already done")
         trace.append(TraceStep(step="graph", detail=repr(g)))
-        confidence = min([t.data.get("confidence", 1.0) for t in trace if t.step == "choose"] or [1.0])
-        return Plan(graph=g, trace=trace, confidence=confidence, planner=self.name,
-                    target=targets[0] if targets else None, seconds=time.perf_counter() - t0)
+        confidence = min(
+            [t.data.get("confidence", 1.0) for t in trace if t.step == "choose"] or [1.0]
+        )
+        return Plan(
+            graph=g,
+            trace=trace,
+            confidence=confidence,
+            planner=self.name,
+            target=targets[0] if targets else None,
+            seconds=time.perf_counter() - t0,
+            timings=clock.seconds,
+            percepts=percepts,
+        )
 
-    def _look(self, obs) -> list[Seen]:
-        """Every vocabulary object visible, with its footprint on the table when measurable."""
-        found = [(e, d) for e in self.vocabulary for d in self.detector.detect(obs.rgb, e.colour, e.name)]
-        for trim in {e.trim.name: e.trim for e in self.vocabulary if e.trim}.values():
-            idx = [i for i, (e, _) in enumerate(found) if e.trim is not None and e.trim.name == trim.name]
-            merged = attach_trim(obs.rgb, [found[i][1] for i in idx], trim)
-            for i, d in zip(idx, merged, strict=True):
-                found[i] = (found[i][0], d)
-        out = []
-        for e, d in found:
-            foot = None
-            if obs.camera_model is not None and obs.table_z is not None and not e.recipient:
-                desc = describe(d.mask, obs.camera_model, obs.table_z)
-                foot = desc.foot_xy_m if desc.on_table else None
-            out.append(Seen(entry=e, box=d.box, score=d.score, mask=d.mask, foot_xy_m=foot))
-        return out
+    def look(self, obs) -> list[Seen]:
+        """Every vocabulary object visible, and every unnamed coloured region (an obstacle)."""
+        return look(obs, self.vocabulary, self.detector, self.config.look)
 
-    def _ground(self, phrase: str, seen: list[Seen], context: PlanningContext,
-                trace: list[TraceStep]) -> Seen:
-        visible = sorted({s.entry.name for s in seen})
+    # -- grounding ---------------------------------------------------------------------------------
+
+    def _ground(
+        self,
+        phrase: str,
+        seen: list[Seen],
+        context: PlanningContext,
+        trace: list[TraceStep],
+        every: bool = False,
+    ) -> list[Seen]:
+        visible = sorted({s.name for s in seen if s.entry is not None})
         meant = {e.name for e in match(phrase, self.vocabulary)}
-        cands = [s for s in seen if s.entry.name in meant]
+        cands = [s for s in seen if s.name in meant]
         if not cands:
             raise ObjectNotFoundError(phrase, visible)
-        names = sorted({s.entry.name for s in cands})
-        if len(names) > 1:
-            if context.pick in names:
-                cands = [s for s in cands if s.entry.name == context.pick]
+        names = sorted({s.name for s in cands})
+        if every:
+            chosen = [max((s for s in cands if s.name == n), key=lambda s: s.score) for n in names]
+        else:
+            if len(names) > 1:
+                if context.pick not in names:
+                    raise AmbiguousTargetError(phrase, names)
+                cands = [s for s in cands if s.name == context.pick]
+            chosen = [max(cands, key=lambda s: s.score)]
+        for best in chosen:
+            colour = best.entry.colour.name if best.entry else "?"
+            trace.append(
+                TraceStep(
+                    step="ground",
+                    detail=f"{phrase!r} -> {best.name}, box {list(best.box)} "
+                    f"(colour {colour}, score {best.score:.2f})",
+                    data={"object": best.name, "box": list(best.box)},
+                )
+            )
+        return chosen
+
+    # -- one object: segment, shape, approaches, score, choose ---------------------------------------
+
+    def _percept(
+        self, target: Seen, obs, trace: list[TraceStep], clock: StageClock, seen: list[Seen] = ()
+    ):
+        """Segment the target and read its shape: (descriptors, shape verdict, mask)."""
+        obj = target.name
+        with clock.stage("segment"):
+            hidden = occluders(target, seen) if self.config.geometry else []
+            zone = None
+            if hidden:  # where its outline is the edge of something in front of it
+                front = np.logical_or.reduce([s.mask for s in seen if s.name in hidden])
+                k = 2 * self.config.look.unknown_margin_px + 7
+                zone = cv2.dilate(front.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+            mask = target.mask
+            if self.config.segmenter == "grabcut":
+                cut = self.segmenter.segment(obs.rgb, target.box, prior=target.mask)
+                if (
+                    cut.sum() >= 0.5 * target.mask.sum()
+                ):  # else GrabCut lost it: keep the colour region
+                    mask = cut
+            desc = describe(mask, obs.camera_model, obs.table_z, ignore=zone)
+        trace.append(
+            TraceStep(
+                step="segment",
+                detail=f"{obj}: mask of {int(mask.sum())} px, box {list(desc.box)}",
+                data={"mask_px": int(mask.sum()), "box": list(desc.box)},
+            )
+        )
+        with clock.stage("shape"):
+            if self.config.geometry:
+                hollow, why_hollow = opening(obs.rgb, mask)
+                verdict = classify(desc, skin_like=target.recipient, hollow=hollow)
+                reasons = verdict.reasons + ([why_hollow] if hollow else [])
+                verdict = verdict._replace(reasons=reasons)
+                if hidden:
+                    verdict = verdict._replace(
+                        confidence=verdict.confidence * self.config.occluded_confidence,
+                        reasons=verdict.reasons
+                        + [
+                            f"partly hidden by {', '.join(hidden)}: the edges it cuts are not "
+                            "the object's own and were left out"
+                        ],
+                    )
             else:
-                raise AmbiguousTargetError(phrase, names)
-        best = max(cands, key=lambda s: s.score)
-        trace.append(TraceStep(step="ground", detail=f"{phrase!r} -> {best.entry.name}, box {list(best.box)} "
-                               f"(colour {best.entry.colour.name}, score {best.score:.2f})",
-                               data={"object": best.entry.name, "box": list(best.box)}))
-        return best
+                shape = target.entry.typical_shape if target.entry else "unknown"
+                verdict = classify(desc)._replace(
+                    shape=shape,
+                    confidence=1.0,
+                    reasons=[
+                        f"semantic only: a {target.entry.category if target.entry else 'thing'} is {shape}"
+                    ],
+                )
+        trace.append(
+            TraceStep(
+                step="shape",
+                detail=f"{obj} is {verdict.shape}: " + "; ".join(verdict.reasons),
+                data={
+                    "shape": verdict.shape,
+                    "confidence": verdict.confidence,
+                    "height_m": desc.height_m,
+                    "width_m": desc.width_m,
+                },
+            )
+        )
+        return desc, verdict, mask
+
+    def _fetch(
+        self,
+        g: SkillGraph,
+        prev: str | None,
+        target: Seen,
+        seen: list[Seen],
+        obs,
+        context: PlanningContext,
+        trace: list[TraceStep],
+        clock: StageClock,
+        percepts: dict,
+        recipient: Seen | None = None,
+    ) -> str | None:
+        """Add the grasp node for ``target`` (unless already held); return the last node id."""
+        obj = target.name
+        held = [p for p in context.state if isinstance(p, Holding) and p.obj == obj]
+        if held:
+            trace.append(
+                TraceStep(step="skip", detail=f"already holding {obj} in the {held[0].arm} hand")
+            )
+            return prev
+        desc, verdict, mask = self._percept(target, obs, trace, clock, seen)
+        percepts[obj] = Percept(obj, desc.box, mask, verdict.shape)
+        with clock.stage("approach"):
+            if self.config.geometry:
+                foot = desc.foot_xy_m if desc.on_table else None
+                side, top, why = approaches(target, foot, seen, self.config.approach(), obs)
+            else:
+                side, top, why = True, True, "semantic only: approaches not checked"
+        trace.append(TraceStep(step="approach", detail=why, data={"side": side, "top": top}))
+        recipient_y = self._recipient_y(recipient, obs)
+        arm = self._choose_arm(desc, context.state, g, recipient_y)
+        with clock.stage("score"):
+            facts = self._perceived(obj, desc, verdict.shape, side, top, arm, context.state)
+            excluded = {
+                f.invocation.skill for f in context.failed if f.invocation.params.get("obj") == obj
+            }
+            scores = score_skills(obj, arm, facts, verdict.confidence, excluded)
+        grasps = [s for s in scores if s.applicable]
+        others = [s.skill for s in scores if not s.applicable]
+        trace.append(
+            TraceStep(
+                step="score",
+                detail=f"{obj}, {arm} arm: "
+                + "; ".join(s.line() for s in grasps)
+                + (f"; ({', '.join(others)}: not for picking up)" if others else ""),
+                data={"object": obj, "scores": [s._asdict() for s in scores]},
+            )
+        )
+        ranked = [s for s in scores if s.feasible]
+        if not ranked:
+            raise PlanningError(
+                f"no registered skill can pick up the {obj} ({verdict.shape}, side "
+                f"{'clear' if side else 'blocked'}, top {'clear' if top else 'blocked'})"
+                + (f"; already failed: {', '.join(sorted(excluded))}" if excluded else "")
+            )
+        best, rest = ranked[0], ranked[1:]
+        trace.append(
+            TraceStep(
+                step="choose",
+                detail=f"{best.skill} for the {obj} (score {best.score:.2f})"
+                + (
+                    "; else " + ", ".join(f"{s.skill} ({s.score:.2f})" for s in rest)
+                    if rest
+                    else ""
+                )
+                + (f"; not {', '.join(sorted(excluded))}, which failed" if excluded else ""),
+                data={
+                    "skill": best.skill,
+                    "object": obj,
+                    "confidence": round(best.score, 3),
+                    "alternatives": [s.skill for s in rest],
+                },
+            )
+        )
+        alternatives = [(s.skill, {"obj": obj, "arm": arm}) for s in rest]
+        other = "left" if arm == "right" else "right"
+        middle = desc.on_table and abs(desc.foot_xy_m[1]) <= self.config.shared_reach_m
+        free = not context.state or HandEmpty(other) in context.state
+        if recipient_y is None and middle and free:  # both arms reach: the other one may fit
+            alternatives.insert(0, (best.skill, {"obj": obj, "arm": other}))
+        node = g.add(best.skill, {"obj": obj, "arm": arm}, alternatives=alternatives,
+                     after=[prev] if prev else [])
+        taker = None if recipient_y is None else ("right" if recipient_y <= 0 else "left")
+        if taker is None or taker == arm:
+            return node
+        return self._pass(g, node, obj, arm, taker, best.skill, trace)
+
+    def _pass(self, g: SkillGraph, prev: str, obj: str, arm: str, taker: str, grasp: str,
+              trace: list[TraceStep]) -> str:
+        """The arm that reaches the object is not the one that reaches the recipient: put the
+        object down in the middle, where both arms reach, and take it with the other hand."""
+        if "place" not in skills.names():
+            trace.append(TraceStep(step="note", detail=(
+                f"the {arm} arm holds the {obj} but the recipient is on the {taker} side, and no "
+                "registered 'place' skill can pass it over")))
+            return prev
+        trace.append(TraceStep(step="pass", detail=(
+            f"the recipient is on the {taker} side: the {arm} hand puts the {obj} down in the "
+            f"middle, the {taker} hand takes it"), data={"from": arm, "to": taker}))
+        put = g.add("place", {"obj": obj, "arm": arm, "region": "middle", "toward": taker},
+                    after=[prev])
+        return g.add(grasp, {"obj": obj, "arm": taker}, after=[put])
+
+    # -- goals ---------------------------------------------------------------------------------------
+
+    def _goal(
+        self,
+        g: SkillGraph,
+        prev: str | None,
+        goal,
+        obj: str,
+        arm: str,
+        extra: dict,
+        facts: State,
+        trace: list[TraceStep],
+    ) -> str:
+        """Add the node of a registered skill whose effects give ``goal`` (regression)."""
+        facts = State([*facts, Holding(arm, obj)])
+        tried = []
+        for name in skills.names():
+            skill = skills.get(name)
+            fields = skill.Params.model_fields
+            raw = {k: v for k, v in {"obj": obj, "arm": arm, **extra}.items() if k in fields}
+            try:
+                p = skill.params(raw)
+            except SkillGraphError:
+                continue
+            if goal not in skill.effects(p).add:
+                continue
+            unmet = [str(lit) for lit in skill.preconditions(p) if not facts.holds(lit)]
+            if unmet:
+                tried.append(f"{name} (unmet: {', '.join(unmet)})")
+                continue
+            trace.append(
+                TraceStep(
+                    step="goal", detail=f"{goal} by {name}", data={"skill": name, "goal": str(goal)}
+                )
+            )
+            return g.add(
+                name, raw, after=[prev] if prev else [], data={prev: "obj"} if prev else None
+            )
+        raise PlanningError(
+            f"no registered skill can make {goal} true" + (f": {'; '.join(tried)}" if tried else "")
+        )
+
+    def _pour(self, g, prev, obj, arm, request, seen, obs, context, trace, clock, percepts) -> str:
+        with clock.stage("ground"):
+            into = self._ground(request.into or "cup", seen, context, trace)[0]
+        _, verdict, mask = self._percept(into, obs, trace, clock, seen)
+        percepts[into.name] = Percept(into.name, into.box, mask, verdict.shape)
+        if Poured(obj, into.name) in context.state:
+            trace.append(
+                TraceStep(step="skip", detail=f"the {obj} was already poured into the {into.name}")
+            )
+            return prev
+        facts = State({Present(into.name), ShapeIs(into.name, verdict.shape)})
+        node = self._goal(
+            g, prev, Poured(obj, into.name), obj, arm, {"into": into.name}, facts, trace
+        )
+        return self._put_down(g, node, obj, arm, trace)
+
+    def _put_down(self, g: SkillGraph, prev: str, obj: str, arm: str, trace: list[TraceStep]) -> str:
+        """After pouring, put the container back on the table: a registered skill whose effects
+        give ``OnTable(obj)`` from holding it; if there is none, say so and leave it held."""
+        try:
+            return self._goal(g, prev, OnTable(obj), obj, arm, {}, State(), trace)
+        except PlanningError:
+            trace.append(TraceStep(step="note", detail=(
+                f"no registered skill puts a held object back on the table, so the {obj} stays in "
+                f"the {arm} hand after pouring")))
+            return prev
+
+    def _put(self, request, seen, context, trace, planned: list[str]) -> None:
+        """ "Put X in Y": Y must be in view, and a registered skill must put things into it.
+
+        No predicate says "X is in Y", so no registered skill can have that effect: the request is
+        refused with what was found and planned, and with the skills that only put things down.
+        """
+        visible = sorted({s.name for s in seen if s.entry is not None})
+        meant = {e.name for e in match(request.into or "", self.vocabulary)}
+        so_far = "planned so far: " + ", ".join(planned)
+        if not any(s.name in meant for s in seen):
+            raise ObjectNotFoundError(request.into or "container", visible, note=so_far)
+        placers = []
+        for name in skills.names():
+            skill = skills.get(name)
+            try:
+                p = skill.params({"obj": "x", "arm": "right"})
+            except SkillGraphError:
+                continue
+            if OnTable("x") in skill.effects(p).add:
+                placers.append(name)
+        raise PlanningError(
+            f"no registered skill puts an object into the {request.into}"
+            + (f" ({', '.join(placers)} only puts things down on the table)" if placers else "")
+            + f"; {so_far}")
+
+    # -- helpers -------------------------------------------------------------------------------------
 
     @staticmethod
     def _recipient_y(hand: Seen | None, obs) -> float | None:
@@ -170,73 +549,12 @@ class RuleBasedPlanner(Planner):
         p = obs.camera_model.on_plane((x1 + x2) / 2, (y1 + y2) / 2, obs.table_z)
         return None if p is None else float(p[1])
 
-    def _fetch(self, g: SkillGraph, prev: str | None, target: Seen, seen: list[Seen], obs,
-               context: PlanningContext, trace: list[TraceStep], deliver: bool = False) -> str | None:
-        """Add the grasp node for ``target`` (unless already held); return the last node id."""
-        obj = target.entry.name
-        held = [p for p in context.state if isinstance(p, Holding) and p.obj == obj]
-        if held:
-            trace.append(TraceStep(step="skip", detail=f"already holding {obj} in the {held[0].arm} hand"))
-            return prev
-        mask = self.segmenter.segment(obs.rgb, target.box, prior=target.mask)
-        if mask.sum() < 0.5 * target.mask.sum():  # GrabCut lost it: the colour region is the better mask
-            mask = target.mask
-        desc = describe(mask, obs.camera_model, obs.table_z)
-        trace.append(TraceStep(step="segment", detail=f"{obj}: mask of {int(mask.sum())} px, box {list(desc.box)}",
-                               data={"mask_px": int(mask.sum())}))
-        verdict = classify(desc)
-        trace.append(TraceStep(step="shape", detail=f"{obj} is {verdict.shape}: " + "; ".join(verdict.reasons),
-                               data={"shape": verdict.shape, "confidence": verdict.confidence,
-                                     "height_m": desc.height_m, "width_m": desc.width_m}))
-        side, top, why = self._approaches(target, desc, seen)
-        trace.append(TraceStep(step="approach", detail=why, data={"side": side, "top": top}))
-        hand = next((s for s in seen if s.entry.recipient), None)
-        recipient_y = self._recipient_y(hand, obs) if deliver else None
-        arm = self._choose_arm(desc, context.state, g, recipient_y)
-        facts = self._perceived(obj, desc, verdict.shape, side, top, arm, context.state, g)
-        excluded = {f.invocation.skill for f in context.failed if f.invocation.params.get("obj") == obj}
-        ranked = self._rank(obj, arm, facts, verdict.confidence, excluded)
-        if not ranked:
-            raise PlanningError(
-                f"no registered skill can pick up the {obj} ({verdict.shape}, side "
-                f"{'clear' if side else 'blocked'}, top {'clear' if top else 'blocked'})"
-                + (f"; already failed: {', '.join(sorted(excluded))}" if excluded else ""))
-        (best, score), rest = ranked[0], ranked[1:]
-        trace.append(TraceStep(
-            step="choose",
-            detail=f"{best} for the {obj} (score {score:.2f})" + (
-                "; else " + ", ".join(f"{n} ({s:.2f})" for n, s in rest) if rest else "")
-            + (f"; not {', '.join(sorted(excluded))}, which failed" if excluded else ""),
-            data={"skill": best, "confidence": round(score, 3), "alternatives": [n for n, _ in rest]}))
-        return g.add(best, {"obj": obj, "arm": arm},
-                     alternatives=[(n, {"obj": obj, "arm": arm}) for n, _ in rest],
-                     after=[prev] if prev else [])
-
-    def _approaches(self, target: Seen, desc, seen: list[Seen]) -> tuple[bool, bool, str]:
-        if not desc.on_table or target.foot_xy_m is None:
-            return True, True, "no footprint on the table: approaches assumed clear"
-        c = self.config
-        p = np.array(target.foot_xy_m)
-        toward_robot = -p / max(np.linalg.norm(p), 1e-9)
-        side_block, top_block = [], []
-        for s in seen:
-            if s is target or s.foot_xy_m is None or s.entry.recipient:
-                continue
-            q = np.array(s.foot_xy_m) - p
-            dist = float(np.linalg.norm(q))
-            along = float(q @ toward_robot)
-            across = abs(float(q[0] * toward_robot[1] - q[1] * toward_robot[0]))
-            if dist < c.side_clearance_m or (0 < along < c.corridor_length_m and across < c.corridor_half_width_m):
-                side_block.append(f"{s.entry.name} {dist * 100:.0f} cm away")
-            if dist < c.top_clearance_m:
-                top_block.append(s.entry.name)
-        why = "side " + ("blocked by " + ", ".join(side_block) if side_block else "clear")
-        why += "; top " + ("blocked by " + ", ".join(top_block) if top_block else "clear")
-        return not side_block, not top_block, why
-
-    def _choose_arm(self, desc, state: State, g: SkillGraph, recipient_y: float | None = None) -> str:
+    def _choose_arm(
+        self, desc, state: State, g: SkillGraph, recipient_y: float | None = None
+    ) -> str:
         """The arm on the object's side; for a delivery, the arm on the recipient's side as long as
-        the object is within ``shared_reach_m`` of the middle (both arms reach there)."""
+        the object is within ``shared_reach_m`` of the middle (both arms reach there).
+        """
         y = desc.foot_xy_m[1] if desc.on_table else 0.0
         arm = "right" if y <= 0 else "left"
         if recipient_y is not None and abs(y) <= self.config.shared_reach_m:
@@ -251,11 +569,13 @@ class RuleBasedPlanner(Planner):
             return g.node(last).params.get("arm", "right")
         return "right"
 
-    def _perceived(self, obj, desc, shape, side, top, arm, state: State, g: SkillGraph) -> State:
+    @staticmethod
+    def _perceived(obj, desc, shape, side, top, arm, state: State) -> State:
         facts = {ShapeIs(obj, shape), Present("hand"), HandEmpty("left"), HandEmpty("right")}
         if state and len(state):
             facts = {f for f in facts if not isinstance(f, HandEmpty)} | {
-                p for p in state if isinstance(p, HandEmpty)}
+                p for p in state if isinstance(p, HandEmpty)
+            }
         if desc.on_table:
             facts.add(OnTable(obj))
         if shape == "cylindrical":
@@ -265,23 +585,3 @@ class RuleBasedPlanner(Planner):
         if top:
             facts.add(ApproachClear(obj, "top"))
         return State(facts)
-
-    def _rank(self, obj: str, arm: str, facts: State, shape_conf: float,
-              excluded: set[str]) -> list[tuple[str, float]]:
-        """Skills that give Holding(arm, obj) and can run now, most specific first."""
-        out = []
-        for name in skills.names():
-            if name in excluded:
-                continue
-            skill = skills.get(name)
-            try:
-                p = skill.params({"obj": obj, "arm": arm})
-            except SkillGraphError:
-                continue
-            if Holding(arm, obj) not in skill.effects(p).add:
-                continue
-            pre = skill.preconditions(p)
-            if all(facts.holds(lit) for lit in pre):
-                about = sum(1 for lit in pre if obj in getattr(lit, "args", ()))
-                out.append((name, shape_conf * about / (about + 1)))
-        return sorted(out, key=lambda t: (-t[1], t[0]))

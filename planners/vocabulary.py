@@ -18,6 +18,9 @@ class Entry(BaseModel):
     colour: ColourModel
     recipient: bool = False  # a thing to deliver to, not to grasp
     trim: ColourModel | None = None  # parts of another colour that belong to it (a can's lid)
+    # What the name alone suggests (a can is a cylinder): used only by the semantic-only ablation,
+    # which picks skills from names without looking at the geometry.
+    typical_shape: str = "unknown"
 
 
 def _c(name: str, *ranges) -> ColourModel:
@@ -32,26 +35,33 @@ WHITE = _c("white", ((0, 0, 232), (179, 28, 255)))
 # Silver lids and rims: a can's top is this colour, not the can's own.
 METAL = _c("metal", ((100, 3, 115), (140, 30, 231)))
 SKIN = _c("skin", ((5, 60, 120), (18, 150, 255)))
-BLUE = _c("blue", ((95, 120, 60), (125, 255, 255)))
+# Pale blue plastic (a water bottle): blue hue, half saturated. Saturated blues (an obstacle,
+# water) are not it.
+LIGHT_BLUE = _c("light blue", ((99, 75, 90), (111, 140, 255)))
+TEAL = _c("teal", ((86, 170, 40), (98, 255, 255)))
 
 VOCABULARY: list[Entry] = [
     Entry(name="fanta", aliases=["fanta", "orange soda", "orange can", "orange drink"], category="can",
-          colour=ORANGE, trim=METAL),
+          colour=ORANGE, trim=METAL, typical_shape="cylindrical"),
     Entry(name="sprite", aliases=["sprite", "lemonade", "green can", "lemon soda", "7up"],
-          category="can", colour=GREEN, trim=METAL),
+          category="can", colour=GREEN, trim=METAL, typical_shape="cylindrical"),
     Entry(name="coke", aliases=["coke", "cola", "coca-cola", "coca cola", "red can"], category="can",
-          colour=RED, trim=METAL),
+          colour=RED, trim=METAL, typical_shape="cylindrical"),
     Entry(name="tissue", aliases=["tissue", "napkin", "kleenex", "paper towel", "serviette"],
-          category="paper", colour=WHITE),
-    Entry(name="bottle", aliases=["bottle", "water bottle", "water"], category="bottle", colour=BLUE),
+          category="paper", colour=WHITE, typical_shape="thin_flat"),
+    Entry(name="bottle", aliases=["bottle", "water bottle", "water"], category="bottle",
+          colour=LIGHT_BLUE, typical_shape="cylindrical"),
+    Entry(name="cup", aliases=["cup", "glass", "tumbler"], category="container", colour=TEAL,
+          typical_shape="container"),
     Entry(name="hand", aliases=["hand", "human hand", "my hand"], category="hand", colour=SKIN,
-          recipient=True),
+          recipient=True, typical_shape="hand"),
 ]
 
 CATEGORY_WORDS = {
     "can": ["can", "cans", "soda", "drink", "drinks", "beverage", "pop", "soft drink"],
     "paper": ["paper", "tissues"],
     "bottle": ["bottles"],
+    "container": ["cups", "container", "containers"],
 }
 
 

@@ -24,6 +24,7 @@ from skillgraph.graph import Invocation, SkillGraph
 from skillgraph.planning import (
     FallbackPlanner,
     GraphFilePlanner,
+    Percept,
     Plan,
     Planner,
     PlanningContext,

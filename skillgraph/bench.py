@@ -85,8 +85,23 @@ def case_graph(case: Case, world):
     hand = world.human_hand()
     middle = abs(y) <= 0.10  # the strip both arms reach (the planner's shared_reach_m)
     single = len(case.chain) == 1
-    if not single and hand is not None and middle:
-        arm = "right" if world.scene.pose(hand).position[1] <= 0 else "left"  # as the planner does
+    recipient = None
+    if "deliver" in case.chain and hand is not None:
+        recipient = "right" if world.scene.pose(hand).position[1] <= 0 else "left"
+    if recipient is not None and middle:
+        arm = recipient  # as the planner does
+    if recipient is not None and arm != recipient:  # pass it over: put it down in the middle
+        from skillgraph.graph import SkillGraph
+
+        g = SkillGraph()
+        first, *rest = case.chain
+        prev = g.add(first, {"obj": case.obj, "arm": arm})
+        prev = g.add("place", {"obj": case.obj, "arm": arm, "region": "middle", "toward": recipient},
+                     after=[prev])
+        prev = g.add(first, {"obj": case.obj, "arm": recipient}, after=[prev])
+        for skill in rest:
+            prev = g.add(skill, {"obj": case.obj, "arm": recipient}, after=[prev])
+        return g
     return _graph(case, arm, other_arm=single and middle)
 
 
@@ -209,6 +224,58 @@ def bench_speed(repeats: int = 5, robot: str = "humanoid") -> list[dict]:
                  "note": f"{1 / step_s:.0f} steps/s"})
     world.close()
     return rows
+
+
+# The issue's end-to-end requests: planned from the pixels, executed by the expert.
+REQUESTS: tuple[str, ...] = ("I want Fanta", "I want Sprite", "Give me a tissue",
+                             "Hand me the squashed Coke")
+
+
+class RequestRun(NamedTuple):
+    request: str
+    seed: int
+    ok: bool
+    plan: str  # the skill chain, or "" if planning refused
+    wall_s: float
+    reason: str
+
+
+def run_one_request(request: str, seed: int, robot: str = "humanoid") -> RequestRun:
+    """``skillgraph run REQUEST --seed SEED`` in this process: success = every node succeeded."""
+    from skillgraph.errors import SkillGraphError
+    from skillgraph.pipeline import RunOptions, run_request
+
+    t0 = time.perf_counter()
+    try:
+        res = run_request(RunOptions(instruction=request, seed=seed, robot=robot))
+    except SkillGraphError as e:
+        return RequestRun(request, seed, False, "", time.perf_counter() - t0, str(e))
+    chain = " -> ".join(n.invocation.split("(")[0] for n in res.report.nodes)
+    return RequestRun(request, seed, res.report.ok, chain, time.perf_counter() - t0,
+                      res.report.reason)
+
+
+def _run_request(args):
+    return run_one_request(*args)
+
+
+def bench_requests(requests, seeds, workers: int = 2, robot: str = "humanoid",
+                   progress=None) -> list[RequestRun]:
+    """Every request over every seed (the README's ``run`` command, in worker processes)."""
+    jobs = [(r, s, robot) for r in requests for s in seeds]
+    out: list[RequestRun] = []
+    if workers <= 1:
+        for j in jobs:
+            out.append(run_one_request(*j))
+            if progress:
+                progress(out[-1])
+        return out
+    with ProcessPoolExecutor(workers) as pool:
+        for r in pool.map(_run_request, jobs, chunksize=1):
+            out.append(r)
+            if progress:
+                progress(r)
+    return out
 
 
 def bench_run(request: str = "I want Fanta", seeds: range = range(3), robot: str = "humanoid") -> dict:

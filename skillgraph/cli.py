@@ -269,6 +269,37 @@ def bench_expert_cmd(
     out.print(t)
 
 
+@bench_app.command("requests")
+def bench_requests_cmd(
+    request: Annotated[Optional[list[str]], typer.Option(help="Requests (default: the four of the README).")] = None,
+    seeds: Annotated[int, typer.Option(help="Seeds 0..N-1 per request.")] = 20,
+    workers: Annotated[int, typer.Option(help="Processes.")] = 2,
+    robot: RobotOpt = "humanoid",
+    as_json: JsonOpt = False,
+) -> None:
+    """Whole runs (plan from the pixels, execute with the expert) per request over seeds."""
+    from rich.progress import Progress
+
+    from skillgraph.bench import REQUESTS, bench_requests
+
+    reqs = list(request or REQUESTS)
+    with Progress(console=err, transient=True, disable=as_json) as bar:
+        task = bar.add_task("runs", total=len(reqs) * seeds)
+        runs = bench_requests(reqs, range(seeds), workers, robot, progress=lambda r: bar.advance(task))
+    if as_json:
+        _print_json([r._asdict() for r in runs])
+        return
+    t = Table(title=f"skillgraph run, seeds 0..{seeds - 1}")
+    for col in ("request", "success", "mean wall s", "failed seeds: reason"):
+        t.add_column(col)
+    for q in reqs:
+        rs = [r for r in runs if r.request == q]
+        bad = [f"{r.seed}: {r.reason[:70]}" for r in rs if not r.ok]
+        t.add_row(q, f"{sum(r.ok for r in rs)}/{len(rs)}",
+                  f"{sum(r.wall_s for r in rs) / len(rs):.1f}", "\n".join(bad[:4]) + (" ..." if len(bad) > 4 else ""))
+    out.print(t)
+
+
 @bench_app.command("speed")
 def bench_speed_cmd(
     repeats: Annotated[int, typer.Option(help="Repeats per timing (median).")] = 5,
@@ -290,6 +321,19 @@ def bench_speed_cmd(
         t.add_row(r["stage"], f"{r['seconds']:.4g}", r["baseline"], f"{r['baseline_s']:.4g}",
                   f"{r['seconds'] / r['baseline_s']:.2f}x", r.get("note", ""))
     out.print(t)
+
+
+# Demonstrations -> training -> evaluation of a learned skill (skillgraph/demos/commands.py).
+from skillgraph.demos import commands as _demos  # noqa: E402
+
+app.command("collect")(_demos.collect_cmd)
+app.command("train")(_demos.train_cmd)
+app.command("eval")(_demos.eval_cmd)
+
+# LGSS planners on the labelled scene set (planners/eval_command.py; logic in planners/evaluation.py).
+from skillgraph_planners.eval_command import eval_planner_cmd  # noqa: E402
+
+app.command("eval-planner")(eval_planner_cmd)
 
 
 def main() -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
-from typing import Any
+from typing import Any, NamedTuple
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -48,8 +48,22 @@ class PlanningContext(BaseModel):
     options: dict[str, Any] = {}
 
 
+class Percept(NamedTuple):
+    """What a planner perceived of one object: its box and mask in the frame, and its shape."""
+
+    name: str
+    box: tuple[int, int, int, int]  # x1, y1, x2, y2 in pixels, exclusive end
+    mask: Any  # bool HxW numpy array, or None when the planner made no mask
+    shape: str | None = None
+
+
 class Plan(BaseModel):
-    """A planner's answer. ``graph`` has not yet been validated against a state."""
+    """A planner's answer. ``graph`` has not yet been validated against a state.
+
+    ``timings`` holds the seconds each stage took (parse, look, ground, segment, ...);
+    ``percepts`` the objects the planner grounded, by name, with their masks: kept in memory for
+    evaluation and drawing, never serialized.
+    """
 
     model_config = ConfigDict(arbitrary_types_allowed=True)
     graph: SkillGraph
@@ -58,6 +72,8 @@ class Plan(BaseModel):
     planner: str = ""
     target: str | None = None  # the grounded object, when there is one
     seconds: float = 0.0
+    timings: dict[str, float] = {}
+    percepts: dict[str, Percept] = Field(default_factory=dict, exclude=True)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -65,6 +81,7 @@ class Plan(BaseModel):
             "confidence": self.confidence,
             "target": self.target,
             "seconds": self.seconds,
+            "timings": self.timings,
             "graph": self.graph.to_dict(),
             "trace": [t.model_dump() for t in self.trace],
         }

@@ -6,13 +6,22 @@ from skillgraph.perception.detection import (
     ColourModel,
     Detection,
     attach_trim,
+    components,
+    fill_holes,
     iou,
     mask_iou,
 )
-from skillgraph.perception.geometry import SHAPES, Descriptors, ShapeVerdict, classify, describe
+from skillgraph.perception.geometry import (
+    SHAPES,
+    Descriptors,
+    ShapeVerdict,
+    classify,
+    describe,
+    opening,
+)
 from skillgraph.perception.segmentation import GrabCutSegmenter
 
 __all__ = [
     "SHAPES", "ColourDetector", "ColourModel", "Descriptors", "Detection", "GrabCutSegmenter",
-    "PinholeCamera", "ShapeVerdict", "attach_trim", "classify", "describe", "iou", "mask_iou",
+    "PinholeCamera", "ShapeVerdict", "attach_trim", "classify", "components", "fill_holes", "describe", "iou", "mask_iou", "opening",
 ]

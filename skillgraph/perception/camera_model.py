@@ -67,7 +67,8 @@ class PinholeCamera(NamedTuple):
 
     def height_above(self, foot: np.ndarray, u: float, v: float) -> float:
         """Height (m) above ``foot`` where the ray through (u, v) passes closest to the vertical
-        line through ``foot``."""
+        line through ``foot``.
+        """
         o, d = self.origin, self.ray(u, v)
         # closest points between the ray o + t d and the line foot + s z
         z = np.array([0.0, 0.0, 1.0])

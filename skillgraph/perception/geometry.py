@@ -30,6 +30,8 @@ class Descriptors(NamedTuple):
     extent: float  # area / box area
     circularity: float  # 4 pi area / perimeter^2
     defects: int  # convexity defects deeper than 8% of the box diagonal
+    corners: int  # vertices of the convex hull simplified to 3% of its perimeter (a square: 4)
+    straightness: float  # longest edge of that simplified hull / sqrt(area): square ~1, disc ~0.45
     # metric, when a camera and the table height are known (NaN otherwise)
     foot_xy_m: tuple[float, float]
     width_m: float
@@ -48,12 +50,19 @@ def _nan3():
 
 
 def describe(mask: np.ndarray, camera: PinholeCamera | None = None,
-             table_z: float | None = None) -> Descriptors:
-    """Descriptors of the largest connected region of a boolean mask."""
-    m = mask.astype(np.uint8)
-    contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if not contours:
+             table_z: float | None = None, ignore: np.ndarray | None = None) -> Descriptors:
+    """Descriptors of the largest connected region of a boolean mask.
+
+    Args:
+        ignore: pixels (bool HxW) where the outline is not the object's own (another object in
+            front of it): hull edges touching them do not count for ``straightness``.
+    """
+    full = mask.astype(np.uint8)
+    x0, y0, w0, h0 = cv2.boundingRect(full)  # work on the mask's box: a frame is mostly empty
+    if w0 == 0 or h0 == 0:
         raise ValueError("empty mask")
+    m = full[y0:y0 + h0, x0:x0 + w0]
+    contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     c = max(contours, key=cv2.contourArea)
     area = float(max(cv2.contourArea(c), m.sum() if len(contours) == 1 else cv2.contourArea(c)))
     x, y, w, h = cv2.boundingRect(c)
@@ -65,6 +74,9 @@ def describe(mask: np.ndarray, camera: PinholeCamera | None = None,
     if len(c) >= 5:
         (_, _), axes, _ = cv2.fitEllipse(c)
         ell = (max(axes), min(axes))
+    poly = cv2.approxPolyDP(hull, 0.03 * cv2.arcLength(hull, True), True).reshape(-1, 2)
+    corners = len(poly)
+    straightness = _straightness(poly, area, None if ignore is None else ignore[y0:y0 + h0, x0:x0 + w0])
     n_def = 0
     hull_idx = cv2.convexHull(c, returnPoints=False)
     if hull_idx is not None and len(hull_idx) > 3:
@@ -76,17 +88,68 @@ def describe(mask: np.ndarray, camera: PinholeCamera | None = None,
             n_def = int((d.reshape(-1, 4)[:, 3] / 256.0 > 0.08 * np.hypot(w, h)).sum())
     foot, width_m, height_m, on_table = _nan3(), float("nan"), float("nan"), False
     if camera is not None and table_z is not None:
-        foot, width_m, height_m, on_table = _metric(_largest(m, c), camera, table_z)
+        foot, width_m, height_m, on_table = _metric(_largest(m, c), camera, table_z, (x0, y0))
     return Descriptors(
-        area_px=area, box=(x, y, x + w, y + h), aspect=h / max(w, 1),
+        area_px=area, box=(x0 + x, y0 + y, x0 + x + w, y0 + y + h), aspect=h / max(w, 1),
         rect_size_px=(max(rw, rh), min(rw, rh)), rect_angle_deg=float(ang),
         ellipse_axes_px=ell, solidity=area / hull_area, extent=area / max(w * h, 1),
-        circularity=4 * np.pi * area / perim**2, defects=n_def,
+        circularity=4 * np.pi * area / perim**2, defects=n_def, corners=corners,
+        straightness=straightness,
         foot_xy_m=foot, width_m=width_m, height_m=height_m, on_table=on_table,
     )
 
 
-def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float):
+def _straightness(poly: np.ndarray, area: float, ignore: np.ndarray | None) -> float:
+    """Longest edge of the simplified hull (px) over sqrt(area), skipping edges whose ends or middle
+    lie in ``ignore`` (cut by something in front)."""
+    best = 0.0
+    for i in range(len(poly)):
+        a, b = poly[i], poly[(i + 1) % len(poly)]
+        if ignore is not None:
+            mid = (a + b) // 2
+            if any(ignore[min(p[1], ignore.shape[0] - 1), min(p[0], ignore.shape[1] - 1)] for p in (a, b, mid)):
+                continue
+        best = max(best, float(np.hypot(*(a - b))))
+    return best / max(np.sqrt(area), 1.0)
+
+
+def opening(rgb: np.ndarray, mask: np.ndarray, min_share: float = 0.15,
+            min_contrast: float = 25.0) -> tuple[bool, str]:
+    """Does the region show an opening at its top, as an open cup seen from above does?
+
+    An opening is a bright closed rim (the lip, lit from above) around a darker interior (the
+    inside wall in its own shade). The region's pixels are split in two by brightness (Otsu); the
+    bright ones are the rim candidates, and what they enclose, filled from the outside, is the
+    interior. A solid object's highlights are
+    strips or spots that enclose nothing; a bottle's small mouth encloses a few pixels only.
+
+    Returns:
+        (hollow, why): the verdict and the numbers behind it, in words.
+
+    """
+    x0, y0, w0, h0 = cv2.boundingRect(mask.astype(np.uint8))
+    if w0 < 6 or h0 < 6:
+        return False, "too small to see an opening"
+    m = mask[y0:y0 + h0, x0:x0 + w0]
+    v = cv2.cvtColor(np.ascontiguousarray(rgb[y0:y0 + h0, x0:x0 + w0]), cv2.COLOR_RGB2HSV)[..., 2]
+    vals = v[m].reshape(-1, 1)
+    level, _ = cv2.threshold(vals, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    rim = (v > level) & m
+    rim = cv2.morphologyEx(rim.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    padded = np.pad(rim, 1)
+    flood = padded.copy()
+    cv2.floodFill(flood, None, (0, 0), 2)
+    inside = (flood[1:-1, 1:-1] == 0) & m
+    share = inside.sum() / max(m.sum(), 1)
+    if share < min_share:
+        return False, f"no closed rim around a darker inside ({share:.0%} of the region enclosed)"
+    contrast = float(v[rim > 0].mean() - v[inside].mean())
+    if contrast < min_contrast:
+        return False, f"enclosed region not darker than its rim (contrast {contrast:.0f})"
+    return True, f"a bright rim encloses {share:.0%} of it, {contrast:.0f} levels darker: an opening"
+
+
+def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float, offset: tuple[int, int] = (0, 0)):
     """Footprint, width and height above the table from the mask's "shadow" on the table plane.
 
     Every mask pixel is cast onto the table plane along its ray. A flat object's shadow is its
@@ -97,6 +160,7 @@ def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float):
     end) gives the height by similar triangles.
     """
     v, u = np.nonzero(mask)
+    u, v = u + offset[0], v + offset[1]
     if len(u) < 4:
         return _nan3(), float("nan"), float("nan"), False
     d = np.stack([(u + 0.5 - cam.cx) / cam.fx, (v + 0.5 - cam.cy) / cam.fy, np.ones(len(u))])
@@ -112,14 +176,20 @@ def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float):
     across = np.array([-view[1], view[0]])
     lat, dep = across @ pts, view @ (pts - o[:2, None])
     # percentiles, not extremes: a few stray pixels must not move the footprint
-    near, far_hit = np.percentile(dep, 0.5), np.percentile(dep, 99.5)
+    order = np.argsort(dep)
+    dep_s, lat_s = dep[order], lat[order]
+    near, far_hit = _pct(dep_s, 0.5), _pct(dep_s, 99.5)
     # Fixed point: the nearest band of the shadow that is as deep as it is wide is the base. It
     # grows monotonically from a thin sliver, so the first fixed point is the base, not the
     # (wider, further) shadow of the top.
     depth = 0.005
     for _ in range(60):
-        band = lat[dep <= near + depth]
-        lo, hi = (np.percentile(band, 1), np.percentile(band, 99)) if len(band) > 3 else (0.0, 0.0)
+        band = lat_s[:np.searchsorted(dep_s, near + depth, side="right")]
+        if len(band) > 3:
+            b = np.sort(band)
+            lo, hi = _pct(b, 1), _pct(b, 99)
+        else:
+            lo, hi = 0.0, 0.0
         width = float(hi - lo)
         if width <= depth + 1e-4:
             break
@@ -129,6 +199,14 @@ def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float):
     mid = across * (lo + hi) / 2  # lateral centre of the base
     centre = o[:2] + view * (near + width / 2) + (mid - across * (across @ o[:2]))
     return (float(centre[0]), float(centre[1])), width, float(height), True
+
+
+def _pct(sorted_values: np.ndarray, q: float) -> float:
+    """Percentile ``q`` of already sorted values (linear interpolation, as numpy's default)."""
+    pos = (len(sorted_values) - 1) * q / 100.0
+    i = int(pos)
+    j = min(i + 1, len(sorted_values) - 1)
+    return float(sorted_values[i] + (sorted_values[j] - sorted_values[i]) * (pos - i))
 
 
 class ShapeVerdict(NamedTuple):
@@ -143,6 +221,7 @@ def classify(d: Descriptors, skin_like: bool = False, hollow: bool = False) -> S
     Args:
         skin_like: the region's colour is skin (a hand is recognised by colour and fingers).
         hollow: the region's top shows an opening (a darker interior), as a cup does.
+
     """
     r: list[str] = []
     if skin_like and (d.defects >= 2 or not d.on_table or d.solidity < 0.85):
@@ -156,18 +235,21 @@ def classify(d: Descriptors, skin_like: bool = False, hollow: bool = False) -> S
     h, w = d.height_m * 100, d.width_m * 100
     r.append(f"stands {h:.1f} cm tall and {w:.1f} cm wide on the table, solidity {d.solidity:.2f}")
     regular = d.solidity >= 0.96
-    if h < 1.5 and regular:
-        r.append("thinner than 1.5 cm with a clean outline: a thin, flat object")
-        return ShapeVerdict("thin_flat", r, 0.9 if h < 1.0 else 0.7)
+    if h < 3.0 and d.straightness >= 0.85:
+        r.append(f"low ({h:.1f} cm) with straight edges (longest edge {d.straightness:.2f} x the "
+                 "square root of its area): a thin, flat object")
+        return ShapeVerdict("thin_flat", r, 0.9 if h < 1.5 else 0.7)
     if hollow and h < 14:
         r.append("an opening at the top: an open container")
         return ShapeVerdict("container", r, 0.8)
-    if h >= 7 and h > 1.2 * w and regular:
+    if h >= 7 and (h > 1.2 * w and regular or h > w and d.solidity >= 0.9):
         r.append("taller than wide with a clean convex outline: an upright cylinder")
         return ShapeVerdict("cylindrical", r, 0.9)
     if not regular or h < 6:
-        r.append("dented, irregular outline" if not regular else "low and lying")
+        r.append("dented, irregular outline" if not regular else
+                 f"low ({h:.1f} cm) with a rounded outline (longest edge {d.straightness:.2f} x the "
+                 "square root of its area)")
         r.append("crushed or deformed")
-        return ShapeVerdict("crushed", r, 0.85 if not regular else 0.6)
+        return ShapeVerdict("crushed", r, 0.85)
     r.append("matches no rule")
     return ShapeVerdict("unknown", r, 0.3)

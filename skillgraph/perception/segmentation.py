@@ -24,6 +24,7 @@ class GrabCutSegmenter:
     Args:
         iterations: GrabCut iterations (each ~ a few ms on a 100 px crop).
         margin: context kept around the box, as a fraction of its size.
+
     """
 
     def __init__(self, iterations: int = 3, margin: float = 0.25):

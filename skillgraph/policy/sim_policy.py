@@ -7,7 +7,8 @@ runs on into the current configuration, and has the motion check that configurat
 motion fills its plan from the check). A refused check raises
 :class:`~skillgraph.errors.InfeasibleError` with the check's reasons; a missing or mismatched
 checkpoint raises :class:`~skillgraph.errors.CheckpointError`. It never falls back to another
-policy or a default pose.
+policy or a default pose for a learned skill; a skill declared with ``checkpoint = None`` (a
+scripted one, e.g. ``place``) has no network, and the scripted expert proposes its pose.
 
 Checkpoint lookup, for skill ``S`` (checkpoint name ``C`` = ``S.checkpoint`` or its name) on
 robot ``R``: a path given for ``S`` to the constructor; else, in each root, ``<root>/R/C`` and
@@ -134,6 +135,11 @@ class RASNetSimPolicy:
         """
         from skillgraph.sim.motion import KeyPose
 
+        if getattr(skill, "checkpoint", "") is None:  # a scripted skill (place): no network
+            from skillgraph.sim.expert import ExpertPolicy
+
+            self._scripted = getattr(self, "_scripted", None) or ExpertPolicy()
+            return self._scripted.key_pose(skill, params, world, check)
         robot = world.profile.name
         policy = self.policy_for(skill, robot)
         arm = params.arm

@@ -65,22 +65,7 @@ class ExpertPolicy:
         approach = getattr(skill, "approach", "side")
         shoulder = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].joints[0])[:3, 3]
         if approach == "side":
-            # Thumb up, palm facing the can; the comfortable approach comes from outside, the palm
-            # 60 deg inward of the shoulder-to-can line; then 15 deg steps either way.
-            sign = 1.0 if params.arm == "right" else -1.0
-            height = bottom_z + min(0.061, 0.5 * (top_z - bottom_z))
-            nominal = math.atan2(centre[1] - shoulder[1], centre[0] - shoulder[0]) + sign * math.radians(60)
-            y_axis = np.array([0.0, 0.0, -sign])
-            for k in sorted(range(-12, 12), key=abs):
-                a = nominal + math.radians(15 * k)
-                z = np.array([math.cos(a), math.sin(a), 0.0])
-                # thumb up (fingers round the far side), else thumb down (round the near side,
-                # when something stands behind the can): a cylinder does not mind which
-                for y in (y_axis, -y_axis):
-                    rot = np.column_stack([np.cross(y, z), y, z])
-                    # a little higher or lower, or 1 cm shallower, when the arm is at its limits
-                    for dz, back in ((0.0, 0.0), (0.015, 0.0), (-0.012, 0.0), (0.0, 0.01)):
-                        yield None, _pose(rot, np.r_[centre[:2] - z[:2] * back, height + dz])
+            yield from ((None, t) for t in self.side_poses(world, params.arm, centre, bottom_z, top_z))
         elif skill.posture == "top_pinch":
             # thumb and index close across one of the object's horizontal sides, at mid-height
             frame = world.profile.arms[params.arm].ee_frame.replace("grasp", "pinch")
@@ -94,6 +79,57 @@ class ExpertPolicy:
                 for dz in self.top_grasp_heights_m:
                     yield None, _pose(rot, np.r_[centre[:2], 0.5 * (top_z + bottom_z) + dz]
                                       + rot[:, 0] * self.top_grasp_ahead_m)
+
+    @staticmethod
+    def side_poses(world, arm: str, centre: np.ndarray, bottom_z: float, top_z: float):
+        """Side-grasp poses of an upright cylinder standing at ``centre`` (xy).
+
+        Thumb up, palm facing the can; the comfortable approach comes from outside, the palm 60
+        deg inward of the shoulder-to-can line; then 15 deg steps either way.
+        """
+        shoulder = world.model.frame_pose(world.q_full(), world.profile.arms[arm].joints[0])[:3, 3]
+        sign = 1.0 if arm == "right" else -1.0
+        height = bottom_z + min(0.061, 0.5 * (top_z - bottom_z))
+        nominal = math.atan2(centre[1] - shoulder[1], centre[0] - shoulder[0]) + sign * math.radians(60)
+        y_axis = np.array([0.0, 0.0, -sign])
+        for k in sorted(range(-12, 12), key=abs):
+            a = nominal + math.radians(15 * k)
+            z = np.array([math.cos(a), math.sin(a), 0.0])
+            # thumb up (fingers round the far side), else thumb down (round the near side,
+            # when something stands behind the can): a cylinder does not mind which
+            for y in (y_axis, -y_axis):
+                rot = np.column_stack([np.cross(y, z), y, z])
+                # a little higher or lower, or 1 cm shallower, when the arm is at its limits
+                for dz, back in ((0.0, 0.0), (0.015, 0.0), (-0.012, 0.0), (0.0, 0.01)):
+                    yield _pose(rot, np.r_[centre[:2] - z[:2] * back, height + dz])
+
+    def can_side_grasp(self, world, arm: str, centre: np.ndarray, bottom_z: float, top_z: float,
+                       obj: str | None = None, tries: int = 24) -> bool:
+        """Whether ``arm`` has a reachable, collision-free side grasp of a cylinder at
+        ``centre``: the key and the pre-grasp configurations (IK and configuration checks; no
+        paths, so a cheap filter rather than a guarantee)."""
+        from skillgraph.sim.motion import GraspMotion, _Checks, _continue, _pose_target, _with_posture
+
+        checks = _Checks(world, skip=(obj,) if obj else ())
+        ik = self.ik(world, arm)
+        hand = world.profile.hands[world.profile.arms[arm].hand]
+        preshape = "side_open" if "side_open" in hand.postures else "open"
+        back = GraspMotion.approaches_m[-1]
+        for n, pose in enumerate(self.side_poses(world, arm, centre, bottom_z, top_z)):
+            if n >= tries:
+                return False
+            res = ik.solve(Target.pose(pose), world.q_full())
+            if not res.converged:
+                continue
+            q_key = _with_posture(world, res.q, arm, preshape)
+            if checks.config(q_key):
+                continue
+            pre = pose.copy()
+            pre[:3, 3] -= pose[:3, 2] * back
+            q_pre = _continue(world, arm, [_pose_target(pre)], q_key)
+            if q_pre is not None and not checks.config(q_pre):
+                return True
+        return False
 
     @staticmethod
     def _top_rotations(world, arm: str, pose, corners, pinch: bool):
@@ -186,6 +222,40 @@ class ExpertPolicy:
                 # keep the held object's axis as it is; the hand may turn about it
                 yield None, Target.axis_aligned(goal_obj + offset + np.array([dx, dy, 0.0]),
                                                 [0.0, 1.0, 0.0], ee[:3, 1])
+
+    def place_candidates(self, skill, params, world):
+        """Free spots for the held object, nearest the preferred one first: the middle of the
+        table (a hand-to-hand pass) or near where it is held. A spot is free when an object
+        standing there would have both approaches clear (the skill's promised effects, with the
+        world's own thresholds), a 3 cm grid over the workspace."""
+        from skillgraph.sim.predicates import approaches_at, table_neighbours
+
+        ws = world.profile.workspace
+        ee = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].ee_frame)
+        obj = np.array(world.scene.pose(params.obj).position)
+        below = obj[2] - world.scene.box_corners(params.obj)[:, 2].min()
+        offset = ee[:3, 3] - obj
+        others = table_neighbours(world, params.obj)
+        if params.region == "middle":
+            side = {"right": -1.0, "left": 1.0}.get(params.toward or "", 0.0)
+            want = np.array([0.5 * sum(ws.x_m), 0.06 * side])
+            spots = [np.array([x, y]) for x in np.arange(ws.x_m[0] + 0.03, ws.x_m[1] - 0.02, 0.03)
+                     for y in np.arange(-0.09, 0.0901, 0.03)]
+        else:
+            want = obj[:2]
+            spots = [np.array([x, y]) for x in np.arange(ws.x_m[0], ws.x_m[1] + 1e-9, 0.03)
+                     for y in np.arange(ws.y_m[0], ws.y_m[1] + 1e-9, 0.03)]
+        spots = [p for p in spots if all(approaches_at(p, others, world.thresholds))]
+        spots.sort(key=lambda p: float(np.linalg.norm(p - want)))
+        corners = world.scene.box_corners(params.obj)
+        height = corners[:, 2].max() - corners[:, 2].min()
+        for p in spots:
+            # a pass: the spot must suit the arm that takes it next (a side grasp there)
+            if params.toward and not self.can_side_grasp(
+                    world, params.toward, p, ws.table_height_m, ws.table_height_m + height, params.obj):
+                continue
+            goal = np.r_[p, ws.table_height_m + below + 0.008]  # let it drop the last 8 mm
+            yield None, Target.axis_aligned(goal + offset, [0.0, 1.0, 0.0], ee[:3, 1])
 
     def pour_candidates(self, skill, params, world):
         """Where to hold the bottle upright so that, once the motion has tilted it about the

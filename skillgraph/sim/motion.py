@@ -176,11 +176,11 @@ class _Checks:
     """Feasibility of a motion's configurations and paths, as one-line reasons."""
 
     def __init__(self, world, touch: tuple[str, ...] = (), skip: tuple[str, ...] = (),
-                 searches: int = 1):
+                 searches: int = 1, extra: tuple = ()):
         from skillgraph.kinematics.collision import CollisionChecker
 
         self.searches = searches  # path searches allowed for this motion (they cost seconds)
-        obstacles = scene_obstacles(world, skip)
+        obstacles = scene_obstacles(world, skip) + list(extra)
         self.model = world.model
         self.free = CollisionChecker(world.model, obstacles)
         self.touch = CollisionChecker(world.model, obstacles, touch_ok=touch) if touch else self.free
@@ -493,10 +493,89 @@ class DeliverMotion(MotionBehaviour):
         return Status.SUCCESS
 
 
+class PlaceMotion(MotionBehaviour):
+    """Carry the held object above a free spot, lower it onto the table, open the hand, draw
+    the hand back along the palm normal and take the arm home (out of the other arm's way)."""
+
+    retreat_m = 0.08
+
+    def run(self):
+        w, p = self.world, self.params
+        arm = p.arm
+        checks = _Checks(w, touch=(p.obj,), skip=(p.obj,))
+        plan: dict[str, list] = {}
+        start = w.q_full()
+        ee = w.profile.arms[arm].ee_frame
+
+        def check(arm_, frame, target, q_key):
+            key_ee = w.model.frame_pose(q_key, ee)
+            q_above = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, 0.06], key_ee)], q_key)
+            if q_above is None:
+                return ["pose above the spot unreachable"]
+            problems = checks.path([q_above, q_key])
+            if problems:
+                return problems
+            q_open = _with_posture(w, q_key, arm, "open")
+            back = key_ee.copy()
+            back[:3, 3] -= key_ee[:3, 2] * self.retreat_m
+            q_back = _continue(w, arm, [_pose_target(back)], q_open)
+            if q_back is None:
+                return ["retreat from the spot unreachable"]
+            problems = checks.config(q_open) or checks.path([q_open, q_back])
+            if problems:
+                return problems
+            route, problems = _route(w, arm, start, q_above, checks, from_contact=True)
+            if problems:
+                return problems
+            home = q_back.copy()
+            idx = w.model.indices(w.profile.arms[arm].joints)
+            home[idx] = w.model.home_q()[idx]
+            # on the way home the object stands where it was put: an obstacle like the others
+            placed = _Checks(w, skip=(p.obj,), extra=(_held_obstacle(w, p.obj, ee, start, q_key),))
+            way_home, problems = _route(w, arm, q_back, home, placed)
+            if problems:
+                return ["no way home after placing: " + problems[0]]
+            plan.update(route=route, key=[q_key], back=[q_back], home=way_home)
+            return []
+
+        self.say("finding a free spot")
+        w.policy.key_pose(self.skill, p, w, check)
+        key, back = plan["key"][0], plan["back"][0]
+        self.say(f"carrying the {p.obj}")
+        yield from self.play("carry", [self.arm_dict(arm, q) for q in plan["route"]], scale=0.6)
+        self.say(f"putting the {p.obj} down")
+        yield from self.play("lower", [self.arm_dict(arm, plan["route"][-1]), self.arm_dict(arm, key)],
+                             scale=0.3)
+        self.say("releasing")
+        yield from self.hand_to(arm, "open", 0.6)
+        yield from self.wait(0.3)
+        self.say("withdrawing")
+        yield from self.play("retreat", [self.arm_dict(arm, key), self.arm_dict(arm, back)], scale=0.4)
+        yield from self.play("home", [self.arm_dict(arm, q) for q in plan["home"]])
+        yield from self.wait(0.5)
+        self.say("done")
+        return Status.SUCCESS
+
+
+def _held_obstacle(world, obj: str, ee: str, q_now: np.ndarray, q_then: np.ndarray):
+    """The held object's box where it will be when the hand is at ``q_then`` (it moves rigidly
+    with the hand)."""
+    from skillgraph.kinematics.collision import Obstacle
+    from skillgraph.sim.pose import matrix_to_quat
+
+    m = world.model
+    in_hand = np.linalg.inv(m.frame_pose(q_now, ee)) @ world.scene.pose(obj).matrix()
+    then = m.frame_pose(q_then, ee) @ in_hand
+    lo, hi = (np.array(b) for b in world.scene[obj].model.bounds_m)
+    centre = then @ np.r_[0.5 * (lo + hi), 1.0]
+    return Obstacle.box(f"{obj}@placed", tuple(hi - lo), tuple(centre[:3]),
+                        tuple(matrix_to_quat(then[:3, :3])))
+
+
 class PourMotion(MotionBehaviour):
     """Bring the held bottle beside the cup, tilt it until it pours, hold, level it again."""
 
-    tilt_rad = math.radians(115.0)
+    tilt_rad = math.radians(130.0)
     tilt_speed = 0.25  # fraction of the profile's joint limits
 
     def run(self):
@@ -558,3 +637,4 @@ def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
 motions.register("grasp", GraspMotion, origin="skillgraph.sim.motion")
 motions.register("deliver", DeliverMotion, origin="skillgraph.sim.motion")
 motions.register("pour", PourMotion, origin="skillgraph.sim.motion")
+motions.register("place", PlaceMotion, origin="skillgraph.sim.motion")

@@ -109,22 +109,33 @@ def _approaches(world, th: Thresholds) -> set[Predicate]:
     for n in on_table:
         if sc.kind(n) not in _GRASPABLE:
             continue
-        p = xy[n]
-        toward = -p / max(np.linalg.norm(p), 1e-9)
-        side = top = True
-        for m in on_table:
-            if m == n:
-                continue
-            q = xy[m] - p
-            dist = float(np.linalg.norm(q))
-            along = float(q @ toward)
-            across = abs(float(q[0] * toward[1] - q[1] * toward[0]))
-            if dist < th.side_clearance_m or (0 < along < th.corridor_length_m and across < th.corridor_half_width_m):
-                side = False
-            if dist < th.top_clearance_m:
-                top = False
+        side, top = approaches_at(xy[n], [xy[m] for m in on_table if m != n], th)
         if side:
             out.add(ApproachClear(n, "side"))
         if top:
             out.add(ApproachClear(n, "top"))
     return out
+
+
+def table_neighbours(world, exclude: str) -> list[np.ndarray]:
+    """xy of everything on the table that blocks an approach, but ``exclude``."""
+    sc = world.scene
+    return [np.array(sc.pose(n).position[:2]) for n in sc.names()
+            if n != exclude and sc.kind(n) in _GRASPABLE | {"obstacle"}]
+
+
+def approaches_at(p: np.ndarray, others: list[np.ndarray], th: Thresholds) -> tuple[bool, bool]:
+    """(side clear, top clear) for an object at ``p`` among ``others`` (xy, m): nothing within
+    the clearances, nor in the corridor from ``p`` toward the robot base."""
+    toward = -p / max(np.linalg.norm(p), 1e-9)
+    side = top = True
+    for o in others:
+        q = o - p
+        dist = float(np.linalg.norm(q))
+        along = float(q @ toward)
+        across = abs(float(q[0] * toward[1] - q[1] * toward[0]))
+        if dist < th.side_clearance_m or (0 < along < th.corridor_length_m and across < th.corridor_half_width_m):
+            side = False
+        if dist < th.top_clearance_m:
+            top = False
+    return side, top

@@ -1,5 +1,4 @@
 import pytest
-
 from skillgraph_planners.request import parse
 from skillgraph_planners.vocabulary import match
 

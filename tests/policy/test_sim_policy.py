@@ -100,6 +100,11 @@ def test_lookup(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     sk = skills.get("side_grasp")
     monkeypatch.setenv(ENV_ROOTS, str(tmp_path / "mine"))
+    import skillgraph.policy.sim_policy as sp
+
+    shipped = sp.checkpoint_roots  # leave out the checkpoints shipped beside the skills
+    monkeypatch.setattr(sp, "checkpoint_roots",
+                        lambda skill: [r for r in shipped(skill) if tmp_path in r.parents])
     with pytest.raises(CheckpointError, match="train one with `skillgraph train side_grasp"):
         find_checkpoint(sk, "humanoid")
     make_policy(robot="desktop").save(tmp_path / "mine" / "side_grasp")

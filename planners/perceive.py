@@ -1,0 +1,219 @@
+"""What the rule-based planner sees: named objects by colour and contour, unknown ones as obstacles.
+
+``look`` finds every vocabulary object in the frame (one colour model each, with trim such as a
+can's silver lid merged in) and, besides them, every other coloured region on the table: things the
+planner has no name for (a box, a mug, a block) are never targets, but they stand in the way of a
+hand, so they count when the approaches are checked. ``approaches`` is that check.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from pydantic import BaseModel, ConfigDict
+from skillgraph_planners.vocabulary import Entry
+
+from skillgraph.perception import ColourDetector, Detection, attach_trim, components, describe
+
+
+class Seen(BaseModel):
+    """One object found in the frame; ``entry`` is None for an object the vocabulary lacks."""
+
+    model_config = ConfigDict(arbitrary_types_allowed=True)
+    name: str
+    entry: Entry | None
+    box: tuple[int, int, int, int]
+    score: float
+    mask: np.ndarray
+    foot_xy_m: tuple[float, float] | None = None  # where it stands on the table (see ``footprint``)
+    foot_known: bool = False
+
+    @property
+    def recipient(self) -> bool:
+        return self.entry is not None and self.entry.recipient
+
+
+def footprint(s: Seen, obs) -> tuple[float, float] | None:
+    """Where ``s`` stands on the table (m), measured on first use; None off the table."""
+    if not s.foot_known:
+        s.foot_xy_m = None if s.recipient else _foot(s.mask, obs)
+        s.foot_known = True
+    return s.foot_xy_m
+
+
+class LookConfig(BaseModel):
+    unknown_min_saturation: int = 60  # coloured things; the table, floor and metal are grey
+    unknown_min_value: int = 40
+    unknown_margin_px: int = 4  # unknown regions start this far from every named colour
+    merge_gap_px: int = 6  # pieces of one colour this close are one object
+    # objects with trim (a can's lid): their own colour may show as little as this share of the
+    # smallest area, as long as with the trim they reach it (a can behind a block shows its lid)
+    trim_area_share: float = 0.05
+
+
+def look(
+    obs, vocabulary: list[Entry], detector: ColourDetector, config: LookConfig | None = None
+) -> list[Seen]:
+    """Every vocabulary object visible, then every unnamed coloured region (``object 1``, ...),
+    each with its footprint on the table when the camera is calibrated.
+
+    An object partly hidden behind another, or with a crumpled, speckled surface, shows as several
+    pieces of its colour: pieces of one name closer than ``merge_gap_px`` are one object. An object
+    with trim (a can's lid) may show little of its own colour: its pieces count from a quarter of
+    the usual smallest area, as long as with the trim they reach it.
+    """
+    c = config or LookConfig()
+    hsv = cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2HSV)
+    frame = obs.rgb.shape[0] * obs.rgb.shape[1]
+    min_area = detector.min_area_frac * frame
+    raw = {e.colour.name: e.colour.mask(hsv) for e in vocabulary}
+    found: list[tuple[Entry, Detection]] = []
+    for e in vocabulary:
+        frac = detector.min_area_frac * (c.trim_area_share if e.trim else 1.0)
+        found += [
+            (e, d) for d in detector.detect_mask(raw[e.colour.name], e.name, min_area_frac=frac)
+        ]
+    for trim in {e.trim.name: e.trim for e in vocabulary if e.trim}.values():
+        idx = [
+            i for i, (e, _) in enumerate(found) if e.trim is not None and e.trim.name == trim.name
+        ]
+        merged = attach_trim(obs.rgb, [found[i][1] for i in idx], trim, hsv=hsv)
+        for i, d in zip(idx, merged, strict=True):
+            found[i] = (found[i][0], d)
+    found = [(e, d) for e, d in _merge_pieces(found, c.merge_gap_px) if d.mask.sum() >= min_area]
+    out = [Seen(name=e.name, entry=e, box=d.box, score=d.score, mask=d.mask) for e, d in found]
+    named = list(raw.values()) + [s.mask for s in out]
+    out += _unknown(hsv, named, detector, obs, c)
+    return out
+
+
+def _merge_pieces(
+    found: list[tuple[Entry, Detection]], gap_px: int
+) -> list[tuple[Entry, Detection]]:
+    """Pieces of one name within ``gap_px`` of each other, as one detection each."""
+    out = []
+    for name in dict.fromkeys(e.name for e, _ in found):
+        group = [(e, d) for e, d in found if e.name == name]
+        if len(group) == 1:
+            out += group
+            continue
+        union = np.logical_or.reduce([d.mask for _, d in group]).astype(np.uint8)
+        k = 2 * (gap_px // 2) + 1
+        n, labels, _, _ = components(cv2.dilate(union, np.ones((k, k), np.uint8)))
+        for lab in range(1, n):
+            parts = [d for _, d in group if labels[d.mask].max() == lab]
+            if not parts:
+                continue
+            mask = np.logical_or.reduce([d.mask for d in parts])
+            x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
+            box = (x, y, x + w, y + h)
+            out.append((group[0][0], Detection(name, box, max(d.score for d in parts), mask)))
+    return out
+
+
+def _foot(mask: np.ndarray, obs) -> tuple[float, float] | None:
+    if obs.camera_model is None or obs.table_z is None:
+        return None
+    desc = describe(mask, obs.camera_model, obs.table_z)
+    return desc.foot_xy_m if desc.on_table else None
+
+
+def _unknown(
+    hsv: np.ndarray, known: list[np.ndarray], detector: ColourDetector, obs, c: LookConfig
+) -> list[Seen]:
+    coloured = (hsv[..., 1] >= c.unknown_min_saturation) & (hsv[..., 2] >= c.unknown_min_value)
+    if known:
+        taken = np.logical_or.reduce(known).astype(np.uint8)
+        k = 2 * c.unknown_margin_px + 1
+        taken = cv2.dilate(taken, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
+        coloured &= ~taken
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+    clean = cv2.morphologyEx(coloured.astype(np.uint8), cv2.MORPH_OPEN, kernel)
+    n, labels, stats, _ = components(clean)
+    min_area = detector.min_area_frac * hsv.shape[0] * hsv.shape[1]
+    out = []
+    for i in range(1, n):
+        x, y, w, h, area = stats[i]
+        if area < min_area:
+            continue
+        mask = labels == i
+        out.append(
+            Seen(
+                name=f"object {len(out) + 1}",
+                entry=None,
+                box=(int(x), int(y), int(x + w), int(y + h)),
+                score=0.0,
+                mask=mask,
+            )
+        )
+    return out
+
+
+def _box_gap(a, b) -> float:
+    dx = max(0, max(a[0], b[0]) - min(a[2], b[2]))
+    dy = max(0, max(a[1], b[1]) - min(a[3], b[3]))
+    return float(np.hypot(dx, dy))
+
+
+def occluders(
+    target: Seen, seen: list[Seen], gap_px: int = 6, min_share: float = 0.15
+) -> list[str]:
+    """Objects in front of ``target`` along a good part of its outline: they hide part of it.
+
+    In front means nearer the camera: on a table seen from above, the lower an object's lowest
+    pixel, the nearer it stands. ``min_share`` of the target's outline must lie within ``gap_px``
+    of the other object (unnamed regions keep a margin from named colours, hence the gap).
+    """
+    x1, y1, x2, y2 = target.box
+    ys, xs = slice(max(0, y1 - gap_px), y2 + gap_px), slice(max(0, x1 - gap_px), x2 + gap_px)
+    m = target.mask[ys, xs].astype(np.uint8)
+    edge = (m - cv2.erode(m, np.ones((3, 3), np.uint8))) > 0
+    k = 2 * gap_px + 1
+    out = []
+    for s in seen:
+        if s is target or s.name == target.name or s.box[3] < target.box[3]:
+            continue
+        near = cv2.dilate(s.mask[ys, xs].astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+        if (edge & near).sum() >= min_share * max(edge.sum(), 1):
+            out.append(s.name)
+    return out
+
+
+class ApproachConfig(BaseModel):
+    side_clearance_m: float = 0.10  # free radius around a target the wrapping fingers need
+    corridor_half_width_m: float = 0.07  # the hand's path from the robot side
+    corridor_length_m: float = 0.16
+    top_clearance_m: float = 0.05  # free radius a top-down grasp needs
+    near_px: int = 250  # objects further than this in the image are not measured
+
+
+def approaches(
+    target: Seen, foot: tuple[float, float] | None, seen: list[Seen], c: ApproachConfig, obs
+) -> tuple[bool, bool, str]:
+    """(side clear, top clear, why): is anything within reach of the fingers beside the target
+    (standing at ``foot``), or in the corridor the hand comes along from the robot.
+    """
+    if foot is None:
+        return True, True, "no footprint on the table: approaches assumed clear"
+    p = np.array(foot)
+    toward_robot = -p / max(np.linalg.norm(p), 1e-9)
+    side_block, top_block = [], []
+    for s in seen:
+        if s is target or s.recipient or _box_gap(s.box, target.box) > c.near_px:
+            continue
+        other = footprint(s, obs)
+        if other is None:
+            continue
+        q = np.array(other) - p
+        dist = float(np.linalg.norm(q))
+        along = float(q @ toward_robot)
+        across = abs(float(q[0] * toward_robot[1] - q[1] * toward_robot[0]))
+        if dist < c.side_clearance_m or (
+            0 < along < c.corridor_length_m and across < c.corridor_half_width_m
+        ):
+            side_block.append(f"{s.name} {dist * 100:.0f} cm away")
+        if dist < c.top_clearance_m:
+            top_block.append(s.name)
+    why = "side " + ("blocked by " + ", ".join(side_block) if side_block else "clear")
+    why += "; top " + ("blocked by " + ", ".join(top_block) if top_block else "clear")
+    return not side_block, not top_block, why

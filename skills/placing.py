@@ -1,0 +1,49 @@
+"""Place: put a held object down upright on a free spot of the table and let go.
+
+Not one of the paper's five skills: it is how a long-horizon plan passes an object from one
+hand to the other (the left arm cannot reach a recipient on the robot's right, so it puts the
+can down where both arms reach, and the right arm takes it from there) and how a pour ends
+(put the bottle down). The spot is the policy's choice, within ``region``; the effects promise
+a clear approach there, and the executor verifies that on the world like every other effect.
+"""
+
+from typing import Literal
+
+from skillgraph import (
+    ApproachClear,
+    Arm,
+    Effects,
+    HandEmpty,
+    Holding,
+    Lifted,
+    OnTable,
+    Skill,
+    SkillParams,
+    Upright,
+)
+
+
+class PlaceParams(SkillParams):
+    obj: str
+    arm: Arm = "right"
+    # middle: the strip both arms reach (a hand-to-hand pass); near: close to where the hand is
+    region: Literal["middle", "near"] = "middle"
+    toward: Arm | None = None  # in the middle, prefer the side of the arm that takes it next
+
+
+class Place(Skill):
+    name = "place"
+    description = "Put the held object down upright on a free spot of the table and release it."
+    Params = PlaceParams
+    motion = "place"
+    checkpoint = None  # scripted: no learned policy in the paper for it
+
+    def preconditions(self, p: PlaceParams):
+        return [Holding(p.arm, p.obj)]
+
+    def effects(self, p: PlaceParams):
+        return Effects(
+            add=[OnTable(p.obj), Upright(p.obj), HandEmpty(p.arm),
+                 ApproachClear(p.obj, "side"), ApproachClear(p.obj, "top")],
+            delete=[Holding(p.arm, p.obj), Lifted(p.obj)],
+        )

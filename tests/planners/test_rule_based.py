@@ -1,0 +1,143 @@
+"""The rule-based LGSS planner on rendered scenes: the reasoning trace and long-horizon requests."""
+
+import json
+
+import pytest
+from skillgraph_planners.rule_based import RuleBasedConfig, RuleBasedPlanner
+
+from skillgraph import ApproachClear, ObjectNotFoundError, PlanningContext, PlanningError, skills
+from skillgraph.pipeline import RunOptions, plan_request
+
+pytestmark = pytest.mark.sim
+
+
+def _plan(instruction, scene="bar", seed=3):
+    return plan_request(RunOptions(instruction=instruction, scene=scene, seed=seed))
+
+
+def _nodes(plan):
+    return [
+        (n.skill, n.params.get("obj"), n.params.get("to") or n.params.get("into"))
+        for n in plan.graph.nodes()
+    ]
+
+
+def test_left_object_is_passed_over_to_the_hand_on_the_right():
+    """Seed 3 puts the Fanta on the left; the recipient waits on the right, out of the left
+    arm's reach: grasp left, put it down in the middle toward the right hand, grasp right."""
+    plan, _ = _plan("I want Fanta")
+    chain = [(n.skill, n.params.get("arm")) for n in plan.graph.nodes()]
+    assert chain == [("side_grasp", "left"), ("place", "left"), ("side_grasp", "right"),
+                     ("deliver", "right")]
+    place = next(n for n in plan.graph.nodes() if n.skill == "place")
+    assert place.params["toward"] == "right" and place.params["region"] == "middle"
+    assert any(t.step == "pass" for t in plan.trace)
+
+
+def test_every_reasoning_step_is_in_the_trace_and_the_json():
+    plan, _ = _plan("I want Fanta", seed=0)  # the Fanta on the right: no pass
+    steps = [t.step for t in plan.trace]
+    assert steps == [
+        "parse",
+        "look",
+        "ground",
+        "segment",
+        "shape",
+        "approach",
+        "score",
+        "choose",
+        "goal",
+        "graph",
+    ]
+    score = next(t for t in plan.trace if t.step == "score")
+    assert {s["skill"] for s in score.data["scores"]} == set(
+        skills.names()
+    )  # every registered skill
+    best = max((s for s in score.data["scores"] if s["feasible"]), key=lambda s: s["score"])
+    assert best["skill"] == "side_grasp"
+    assert next(s for s in score.data["scores"] if s["skill"] == "top_pinch")["why"].startswith(
+        "unmet"
+    )
+    data = json.loads(json.dumps(plan.to_dict()))
+    assert [t["step"] for t in data["trace"]] == steps and set(data["timings"]) >= {"look", "score"}
+
+
+def test_pour_water_into_the_cup_then_put_the_bottle_down():
+    plan, final = _plan("Pour water into the cup", scene="pour", seed=0)
+    shape = [t for t in plan.trace if t.step == "shape"]
+    assert [t.data["shape"] for t in shape] == ["cylindrical", "container"]
+    assert "Poured(bottle, cup)" in map(str, final)  # validated against the simulated world
+    pour = [("side_grasp", "bottle", None), ("pour", "bottle", "cup")]
+    if "place" in skills:  # a skill that puts a held object back on the table
+        assert _nodes(plan) == [*pour, ("place", "bottle", None)]
+        assert "OnTable(bottle)" in map(str, final) and "HandEmpty(left)" in map(str, final)
+    else:
+        assert _nodes(plan) == pour
+        note = next(t for t in plan.trace if t.step == "note")
+        assert "stays in the" in note.detail
+
+
+def test_two_deliveries_in_the_order_asked():
+    plan, final = _plan("Give me the Fanta and then a tissue")
+    nodes = _nodes(plan)
+    # (the Fanta stands on the left in this seed: it is passed over via place + a second grasp)
+    assert [n for n in nodes if n[0] == "deliver"] == [("deliver", "fanta", "hand"),
+                                                       ("deliver", "tissue", "hand")]
+    assert nodes.index(("top_pinch", "tissue", None)) > nodes.index(("deliver", "fanta", "hand"))
+    assert nodes[0] == ("side_grasp", "fanta", None)
+    assert {"Delivered(fanta, hand)", "Delivered(tissue, hand)"} <= set(map(str, final))
+
+
+def _expected_can_skills(seed):
+    """What each can needs in the simulated bar scene: lift_up when crushed or its side is
+    blocked (true footprints), else side_grasp."""
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.world import SimWorld
+
+    world = SimWorld(load_robot("humanoid"), "bar", seed)
+    try:
+        state = world.state()
+        return {c: "lift_up" if c == "coke" or ApproachClear(c, "side") not in state else "side_grasp"
+                for c in ("fanta", "sprite", "coke")}
+    finally:
+        world.close()
+
+
+def test_all_the_cans_one_branch_each_with_the_skill_its_shape_needs():
+    plan, final = _plan("Give me all the cans")
+    nodes = _nodes(plan)
+    grasps = {obj: skill for skill, obj, to in nodes if skill not in ("deliver", "place")}
+    assert grasps == _expected_can_skills(3)  # the coke is crushed: lift_up whatever its approaches
+    # one branch per can, in order: grasp (-> place -> grasp with the other hand) -> deliver
+    order = list(dict.fromkeys(o for _, o, _ in nodes))
+    for can in order:
+        branch = [s for s, o, _ in nodes if o == can]
+        assert branch[-1] == "deliver" and branch[0] == grasps[can]
+        assert branch in ([grasps[can], "deliver"], [grasps[can], "place", grasps[can], "deliver"])
+        first, last = (i for i in (nodes.index(next(n for n in nodes if n[1] == can)),
+                                   max(i for i, n in enumerate(nodes) if n[1] == can)))
+        assert all(n[1] == can for n in nodes[first:last + 1])  # branches do not interleave
+    assert {f"Delivered({c}, hand)" for c in grasps} <= set(map(str, final))
+
+
+def test_put_the_cans_in_a_bin_that_is_not_there_says_so():
+    with pytest.raises(ObjectNotFoundError) as e:
+        _plan("Put all the cans in the bin")
+    msg = str(e.value)
+    assert msg.startswith("no 'bin' in view; I can see: coke, fanta, hand, sprite, tissue")
+    for can, skill in _expected_can_skills(3).items():
+        assert f"{can}: {skill}" in msg
+
+
+def test_put_into_a_container_without_a_skill_for_it_says_so(bar_scene):
+    with pytest.raises(PlanningError, match="no registered skill puts an object into the cup"):
+        RuleBasedPlanner().plan("Put the fanta in the cup", bar_scene.observation, PlanningContext())
+
+
+def test_semantic_ablation_picks_from_the_name(bar_scene):
+    geo = RuleBasedPlanner().plan("Pick up the coke", bar_scene.observation, PlanningContext())
+    sem = RuleBasedPlanner(RuleBasedConfig(geometry=False)).plan(
+        "Pick up the coke", bar_scene.observation, PlanningContext()
+    )
+    assert [n.skill for n in geo.graph.nodes()] == ["lift_up"]  # crushed: measured
+    assert [n.skill for n in sem.graph.nodes()] == ["side_grasp"]  # "a can is a cylinder"

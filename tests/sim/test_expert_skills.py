@@ -1,0 +1,80 @@
+"""The scripted expert on seeded scenes: each skill's physical outcome, checked in the simulation.
+
+Slow (each trial simulates several seconds); the figures over many seeds come from
+``skillgraph bench expert``. Seeds were taken in order from the benchmark's range, none chosen.
+"""
+
+import numpy as np
+import pytest
+
+from skillgraph.bench import CASES, case_graph, case_world, run_trial
+from skillgraph.graph import SkillGraph
+from skillgraph.predicates import ApproachClear
+from skillgraph.registry import load_robot
+from skillgraph.runtime import Executor, ExecutorConfig
+from skillgraph.sim.expert import ExpertPolicy
+from skillgraph.sim.predicates import Thresholds, approaches_at
+
+CASE = {c.name: c for c in CASES}
+
+
+def test_approaches_at_geometry():
+    th = Thresholds()
+    p = np.array([0.45, 0.0])
+    assert approaches_at(p, [], th) == (True, True)
+    assert approaches_at(p, [np.array([0.45, 0.2])], th) == (True, True)
+    # 8 cm to the side: too close for a hand from the side, fine from above
+    assert approaches_at(p, [np.array([0.45, 0.08])], th) == (False, True)
+    # 12 cm away but between the object and the robot: in the side corridor
+    assert approaches_at(p, [np.array([0.33, 0.0])], th) == (False, True)
+    assert approaches_at(p, [np.array([0.47, 0.01])], th) == (False, False)
+
+
+def test_place_promises_a_graspable_object():
+    """A pass from one hand to the other validates symbolically: place's effects are what the
+    second grasp needs."""
+    from skillgraph.predicates import HandEmpty, OnTable, Present, ShapeIs, State, Upright
+
+    g = SkillGraph()
+    a = g.add("side_grasp", {"obj": "fanta", "arm": "left"})
+    b = g.add("place", {"obj": "fanta", "arm": "left", "toward": "right"}, after=[a])
+    c = g.add("side_grasp", {"obj": "fanta", "arm": "right"}, after=[b])
+    g.add("deliver", {"obj": "fanta", "arm": "right"}, after=[c])
+    state = State({HandEmpty("left"), HandEmpty("right"), OnTable("fanta"), Upright("fanta"),
+                   ShapeIs("fanta", "cylindrical"), ApproachClear("fanta", "side"), Present("hand")})
+    g.validate(state)
+
+
+@pytest.mark.slow
+@pytest.mark.sim
+@pytest.mark.parametrize("seed", [1000, 1001, 1002])
+def test_lift_up_lifts_the_squashed_can(seed):
+    t = run_trial(CASE["lift_up/coke"], seed)
+    assert t.ok, t.reason
+
+
+@pytest.mark.slow
+@pytest.mark.sim
+def test_pour_fills_the_cup():
+    t = run_trial(CASE["pour/bottle"], 1002)
+    assert t.ok, t.reason
+
+
+@pytest.mark.slow
+@pytest.mark.sim
+def test_left_object_is_passed_to_the_right_hand_and_delivered():
+    """Seed 1004 puts the Fanta on the left: grasp left, put it down in the middle, grasp right,
+    deliver; the can stands upright between the two grasps."""
+    case = CASE["deliver/fanta"]
+    profile = load_robot("humanoid")
+    world = case_world(case, profile, 1004, ExpertPolicy())
+    try:
+        g = case_graph(case, world)
+        assert [g.node(n).skill for n in g.order()] == ["side_grasp", "place", "side_grasp", "deliver"]
+        report = Executor(ExecutorConfig(max_attempts=1, max_replans=0), robot=profile).run(g, world)
+        assert all(n.status == "success" for n in report.nodes), report.reason
+        hand = np.array(world.scene.pose("hand").position)
+        assert np.linalg.norm(np.array(world.scene.pose("fanta").position)[:2] - hand[:2]) < 0.08
+    finally:
+        world.close()
+
