@@ -440,8 +440,9 @@ class RuleBasedPlanner(Planner):
         trace.append(TraceStep(step="pass", detail=(
             f"the recipient is on the {taker} side: the {arm} hand puts the {obj} down in the "
             f"middle, the {taker} hand takes it"), data={"from": arm, "to": taker}))
-        put = g.add("place", {"obj": obj, "arm": arm, "region": "middle", "toward": taker},
-                    after=[prev])
+        approach = getattr(skills.get(grasp), "approach", "side")  # what the second grasp needs
+        put = g.add("place", {"obj": obj, "arm": arm, "region": "middle", "toward": taker,
+                              "approach": approach}, after=[prev])
         return g.add(grasp, {"obj": obj, "arm": taker}, after=[put])
 
     # -- goals ---------------------------------------------------------------------------------------

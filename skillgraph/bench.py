@@ -96,8 +96,11 @@ def case_graph(case: Case, world):
         g = SkillGraph()
         first, *rest = case.chain
         prev = g.add(first, {"obj": case.obj, "arm": arm})
-        prev = g.add("place", {"obj": case.obj, "arm": arm, "region": "middle", "toward": recipient},
-                     after=[prev])
+        from skillgraph.registry import skills
+
+        approach = getattr(skills.get(first), "approach", "side")
+        prev = g.add("place", {"obj": case.obj, "arm": arm, "region": "middle", "toward": recipient,
+                               "approach": approach}, after=[prev])
         prev = g.add(first, {"obj": case.obj, "arm": recipient}, after=[prev])
         for skill in rest:
             prev = g.add(skill, {"obj": case.obj, "arm": recipient}, after=[prev])

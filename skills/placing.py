@@ -4,7 +4,7 @@ Not one of the paper's five skills: it is how a long-horizon plan passes an obje
 hand to the other (the left arm cannot reach a recipient on the robot's right, so it puts the
 can down where both arms reach, and the right arm takes it from there) and how a pour ends
 (put the bottle down). The spot is the policy's choice, within ``region``; the effects promise
-a clear approach there, and the executor verifies that on the world like every other effect.
+the ``approach`` the next grasp needs is clear there, and the executor verifies that on the world like every other effect.
 """
 
 from typing import Literal
@@ -29,6 +29,7 @@ class PlaceParams(SkillParams):
     # middle: the strip both arms reach (a hand-to-hand pass); near: close to where the hand is
     region: Literal["middle", "near"] = "middle"
     toward: Arm | None = None  # in the middle, prefer the side of the arm that takes it next
+    approach: Literal["side", "top"] = "side"  # the approach the spot must leave clear
 
 
 class Place(Skill):
@@ -43,7 +44,6 @@ class Place(Skill):
 
     def effects(self, p: PlaceParams):
         return Effects(
-            add=[OnTable(p.obj), Upright(p.obj), HandEmpty(p.arm),
-                 ApproachClear(p.obj, "side"), ApproachClear(p.obj, "top")],
+            add=[OnTable(p.obj), Upright(p.obj), HandEmpty(p.arm), ApproachClear(p.obj, p.approach)],
             delete=[Holding(p.arm, p.obj), Lifted(p.obj)],
         )

@@ -220,14 +220,15 @@ class ExpertPolicy:
             goal_obj = palm_top + np.array([0.0, 0.0, below + dz])
             for dx, dy in ((0, 0), (0.02, 0), (-0.02, 0), (0, 0.02), (0, -0.02)):
                 # keep the held object's axis as it is; the hand may turn about it
+                up = _vertical_axis(ee)
                 yield None, Target.axis_aligned(goal_obj + offset + np.array([dx, dy, 0.0]),
-                                                [0.0, 1.0, 0.0], ee[:3, 1])
+                                                up, ee[:3, :3] @ up)
 
     def place_candidates(self, skill, params, world):
         """Free spots for the held object, nearest the preferred one first: the middle of the
         table (a hand-to-hand pass) or near where it is held. A spot is free when an object
-        standing there would have both approaches clear (the skill's promised effects, with the
-        world's own thresholds), a 3 cm grid over the workspace."""
+        standing there would have the requested approach clear (the skill's promised effect,
+        with the world's own thresholds), a 3 cm grid over the workspace."""
         from skillgraph.sim.predicates import approaches_at, table_neighbours
 
         ws = world.profile.workspace
@@ -245,17 +246,21 @@ class ExpertPolicy:
             want = obj[:2]
             spots = [np.array([x, y]) for x in np.arange(ws.x_m[0], ws.x_m[1] + 1e-9, 0.03)
                      for y in np.arange(ws.y_m[0], ws.y_m[1] + 1e-9, 0.03)]
-        spots = [p for p in spots if all(approaches_at(p, others, world.thresholds))]
+        need = 0 if params.approach == "side" else 1  # (side clear, top clear)
+        spots = [p for p in spots if approaches_at(p, others, world.thresholds)[need]]
         spots.sort(key=lambda p: float(np.linalg.norm(p - want)))
         corners = world.scene.box_corners(params.obj)
         height = corners[:, 2].max() - corners[:, 2].min()
+        if params.toward and params.approach == "side":
+            # a pass: spots where the arm that takes it next has a side grasp first
+            top = ws.table_height_m + height
+            good = [p for p in spots[:40] if self.can_side_grasp(
+                world, params.toward, p, ws.table_height_m, top, params.obj)]
+            spots = good + [p for p in spots if not any(p is g for g in good)]
+        up = _vertical_axis(ee)
         for p in spots:
-            # a pass: the spot must suit the arm that takes it next (a side grasp there)
-            if params.toward and not self.can_side_grasp(
-                    world, params.toward, p, ws.table_height_m, ws.table_height_m + height, params.obj):
-                continue
             goal = np.r_[p, ws.table_height_m + below + 0.008]  # let it drop the last 8 mm
-            yield None, Target.axis_aligned(goal + offset, [0.0, 1.0, 0.0], ee[:3, 1])
+            yield None, Target.axis_aligned(goal + offset, up, ee[:3, :3] @ up)
 
     def pour_candidates(self, skill, params, world):
         """Where to hold the bottle upright so that, once the motion has tilted it about the
@@ -280,6 +285,15 @@ class ExpertPolicy:
                         xy = cup[:2] - ahead * z[:2] * mouth * math.sin(tilt) * reach
                         height = cup_top + above - mouth * math.cos(tilt)
                         yield None, _pose(r @ ee[:3, :3], np.r_[xy, height])
+
+
+def _vertical_axis(ee: np.ndarray) -> np.ndarray:
+    """The grasp frame's axis (local, +-) nearest the world vertical: y for a side grasp, z for
+    a grasp from above. Keeping it where it is keeps the held object upright."""
+    k = int(np.argmax(np.abs(ee[2, :3])))
+    out = np.zeros(3)
+    out[k] = 1.0
+    return out
 
 
 def _rotation_z(a: float) -> np.ndarray:

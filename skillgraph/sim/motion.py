@@ -326,10 +326,14 @@ def _pose_target(pose: np.ndarray):
 
 
 def _upright_target(position: np.ndarray, key_ee: np.ndarray):
-    """Keep the held object's axis (the grasp frame's y) where it was; yaw may change."""
+    """Keep the grasp frame's most vertical axis (y for a side grasp, z from above) where it
+    was, so the held object stays upright; the yaw may change."""
     from skillgraph.kinematics.ik import Target
 
-    return Target.axis_aligned(position, [0.0, 1.0, 0.0], key_ee[:3, 1])
+    k = int(np.argmax(np.abs(key_ee[2, :3])))
+    local = np.zeros(3)
+    local[k] = 1.0
+    return Target.axis_aligned(position, local, key_ee[:3, k])
 
 
 def _ik(policy, world, arm: str, pose: np.ndarray, seed: np.ndarray, step_rad: float = 0.08):
