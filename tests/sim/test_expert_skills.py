@@ -56,7 +56,9 @@ def test_lift_up_lifts_the_squashed_can(seed):
 @pytest.mark.slow
 @pytest.mark.sim
 def test_pour_fills_the_cup():
-    t = run_trial(CASE["pour/bottle"], 1002)
+    """Seed 1000, the first of the benchmark's range (where the pour succeeds in 6 of 15 scored
+    seeds: a regression check of one scene, not a rate)."""
+    t = run_trial(CASE["pour/bottle"], 1000)
     assert t.ok, t.reason
 
 
