@@ -110,6 +110,62 @@ def robots_show(name: str, as_json: JsonOpt = False) -> None:
         out.print_json(data=data)
 
 
+@robots_app.command("check")
+def robots_check(
+    name: Annotated[str, typer.Argument(help="A registered robot, or a path to profile.toml.")],
+    png: Annotated[Optional[Path], typer.Option(help="Reachability map PNG (default: reach-NAME.png).")] = None,
+    samples: Annotated[int, typer.Option(help="Random configurations for the FK comparison.")] = 50,
+    grid_step: Annotated[float, typer.Option(help="Reachability grid step over the workspace (m).")] = 0.05,
+    min_reach: Annotated[float, typer.Option(help="Share of cells each grasp skill must reach.")] = 0.5,
+    reach: Annotated[bool, typer.Option("--reach/--no-reach", help="Compute the reachability map.")] = True,
+    as_json: JsonOpt = False,
+) -> None:
+    """Load a profile's URDF in Pinocchio and PyBullet and check it; non-zero exit on a failure."""
+    from rich.progress import Progress
+
+    from skillgraph.profiles.check import ProfileCheckFailed, check_profile
+
+    p = registry.load_robot(name)
+    png = png or Path(f"reach-{p.name}.png")
+    with Progress(console=err, transient=True, disable=as_json) as bar:
+        def progress(total: int):
+            task = bar.add_task("reachability map", total=total)
+            return lambda: bar.advance(task)
+
+        report = check_profile(p, samples=samples, reach=reach, step_m=grid_step,
+                               min_reach=min_reach, png=png if reach else None, progress=progress)
+    if as_json:
+        _print_json({"robot": report.robot, "profile": report.source, "ok": report.ok,
+                     "checks": [r._asdict() for r in report.results],
+                     "png": str(report.png) if report.png else None})
+    else:
+        t = Table(title=f"robots check {report.robot} ({report.source})")
+        for col in ("check", "result", "detail"):
+            t.add_column(col)
+        for r in report.results:
+            t.add_row(r.name, "[green]pass[/]" if r.ok else "[bold red]FAIL[/]", r.detail)
+        out.print(t)
+        if report.png:
+            out.print(f"reachability map: {report.png}")
+    if not report.ok:
+        raise ProfileCheckFailed(report)
+
+
+@robots_app.command("new")
+def robots_new(
+    name: Annotated[str, typer.Argument(help="The new robot's name.")],
+    urdf: Annotated[Path, typer.Option(help="The robot's URDF file.")],
+    out_dir: Annotated[Optional[Path], typer.Option("--out", help="Folder for profile.toml (default: ./NAME).")] = None,
+    ee: Annotated[Optional[str], typer.Option(help="End-effector frame (default: the best candidate).")] = None,
+) -> None:
+    """Scaffold a profile.toml from a URDF (never overwrites), to finish and then `robots check`."""
+    from skillgraph.profiles.scaffold import scaffold
+
+    path = scaffold(name, urdf, out_dir, ee)
+    out.print(f"wrote {path}: finish the TODOs, then run skillgraph robots check {path}",
+              markup=False, highlight=False)
+
+
 def _dry_run(graph_file: Path, state_file: Optional[Path], as_json: bool, execute: bool) -> None:
     from skillgraph.graph import SkillGraph
     from skillgraph.predicates import State

@@ -14,6 +14,7 @@ import tomllib
 import xml.etree.ElementTree as ET
 from functools import cached_property
 from pathlib import Path
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
@@ -33,14 +34,79 @@ class Placement(_Strict):
     rpy: Vec3 = (0.0, 0.0, 0.0)
 
 
+class GripperSpec(_Strict):
+    """A parallel-jaw gripper: jaw opening (m) <-> joint values, linear between closed and open.
+
+    ``closed`` are the joint values with the jaws touching (width 0), ``open`` those at
+    ``max_width_m``; ``widths_m`` names postures by jaw opening. Closing postures aim at 0 (past
+    contact) so the force-limited fingers squeeze what they hold.
+    """
+
+    max_width_m: float = Field(gt=0)
+    closed: list[float] = Field(min_length=1, max_length=2)
+    open: list[float] = Field(min_length=1, max_length=2)
+    widths_m: dict[str, float]
+
+    @model_validator(mode="after")
+    def _consistent(self) -> GripperSpec:
+        if len(self.closed) != len(self.open):
+            raise ValueError(
+                f"closed has {len(self.closed)} values and open {len(self.open)}; expected one "
+                "per gripper joint in both"
+            )
+        if "open" not in self.widths_m:
+            raise ValueError(f"widths_m must include 'open'; got {sorted(self.widths_m)}")
+        for name, w in self.widths_m.items():
+            if not 0.0 <= w <= self.max_width_m + 1e-12:
+                raise ValueError(
+                    f"widths_m.{name} = {w} m is outside [0, max_width_m = {self.max_width_m}]"
+                )
+        return self
+
+    def joint_values(self, width_m: float) -> list[float]:
+        """Joint values (one per gripper joint) that open the jaws to ``width_m`` metres."""
+        t = min(max(width_m / self.max_width_m, 0.0), 1.0)
+        return [c + t * (o - c) for c, o in zip(self.closed, self.open, strict=True)]
+
+    def width(self, values: list[float]) -> float:
+        """Jaw opening (m) of joint values, from the first joint that moves between the ends."""
+        for v, c, o in zip(values, self.closed, self.open, strict=True):
+            if abs(o - c) > 1e-12:
+                return (v - c) / (o - c) * self.max_width_m
+        return 0.0
+
+
 class HandSpec(_Strict):
-    """An end effector: its actuated joints and named postures (one value per joint, radians or m)."""
+    """An end effector: its actuated joints and named postures (one value per joint, radians or m).
+
+    A dexterous hand lists ``postures`` directly. A parallel-jaw gripper (1-2 joints) gives a
+    ``gripper`` table instead, whose ``widths_m`` become the postures: a skill's posture
+    (``side_grasp``, ``lift_up``, ``top_pinch`` and their pre-shapes) maps onto a jaw opening.
+    """
 
     joints: list[str] = Field(min_length=1)
-    postures: dict[str, list[float]]
+    postures: dict[str, list[float]] = {}
     # Link whose contacts with an object count as "in the hand" (palm + fingers); empty = all links
     # below the end-effector frame.
     contact_links: list[str] = []
+    gripper: GripperSpec | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _postures_from_widths(cls, data):
+        """A gripper's postures are its named jaw widths mapped to joint values."""
+        if not isinstance(data, dict) or not isinstance(data.get("gripper"), dict):
+            return data
+        try:
+            g = GripperSpec.model_validate(data["gripper"])
+        except ValidationError:
+            return data  # reported with its field path by the normal validation
+        explicit = dict(data.get("postures") or {})
+        clash = sorted(set(explicit) & set(g.widths_m))
+        if clash:
+            return data  # reported by _postures_match_joints
+        widths = {n: g.joint_values(w) for n, w in g.widths_m.items()}
+        return {**data, "postures": {**explicit, **widths}}
 
     @model_validator(mode="after")
     def _postures_match_joints(self) -> HandSpec:
@@ -52,7 +118,56 @@ class HandSpec(_Strict):
                     f"posture {name!r} has {len(values)} values, expected {len(self.joints)} "
                     f"(one per joint of {self.joints})"
                 )
+        if self.gripper is not None:
+            if len(self.joints) > 2 or len(self.gripper.closed) != len(self.joints):
+                raise ValueError(
+                    f"a gripper has 1-2 joints with one closed/open value each; got joints "
+                    f"{self.joints} and closed {self.gripper.closed}"
+                )
+            for name, w in self.gripper.widths_m.items():
+                if self.postures.get(name) != self.gripper.joint_values(w):
+                    raise ValueError(
+                        f"posture {name!r} is given both in postures and in gripper.widths_m; "
+                        "name it in one of them"
+                    )
         return self
+
+    @property
+    def is_gripper(self) -> bool:
+        return self.gripper is not None
+
+
+class GraspSpec(_Strict):
+    """How one skill's grasp sits on an arm's end effector, for reach checks and the expert.
+
+    The grasp puts ``frame``'s origin at the object (``height_m`` above the table top for a typical
+    object) with its ``axis_local`` along the world direction ``axis_world``; the rotation about
+    that axis (the approach yaw) is free. A symmetric gripper sets ``either_sign``: the opposite
+    world direction serves as well.
+    """
+
+    frame: str | None = None  # default: the arm's ee_frame
+    axis_local: Vec3
+    axis_world: Vec3
+    either_sign: bool = False
+    height_m: float = Field(gt=0)
+
+    @field_validator("axis_local", "axis_world")
+    @classmethod
+    def _nonzero(cls, v: Vec3) -> Vec3:
+        if math.hypot(*v) < 1e-9:
+            raise ValueError(f"expected a non-zero direction, got {list(v)}")
+        return v
+
+
+# The grasp conventions of a profile that declares none (the humanoid's, robots/humanoid/README.md):
+# the ee frame has +z out of the palm toward the object and +y along the axis of a side-grasped
+# can. A top grasp holds the frame 6 cm above the table: a pre-shaped hand's fingers and thumb
+# reach about 5 cm below it.
+DEFAULT_GRASPS: dict[str, GraspSpec] = {
+    "side": GraspSpec(axis_local=(0, 1, 0), axis_world=(0, 0, -1), either_sign=True, height_m=0.06),
+    "top": GraspSpec(axis_local=(0, 0, 1), axis_world=(0, 0, -1), height_m=0.06),
+}
 
 
 class ArmSpec(_Strict):
@@ -67,6 +182,14 @@ class ArmSpec(_Strict):
     # hanging arm swung forward sweeps its forearm through the table's edge, and finding the
     # way round by search alone is slow and seed-dependent. Empty: search only.
     ready: list[list[float]] = []
+    # Per skill (or per approach, "side" / "top"): how its grasp sits on this end effector.
+    # Missing entries fall back to DEFAULT_GRASPS for the skill's approach.
+    grasps: dict[str, GraspSpec] = {}
+
+    def grasp(self, skill: str, approach: str) -> GraspSpec:
+        """The grasp of ``skill`` (approach ``side`` or ``top``) on this arm's end effector."""
+        spec = self.grasps.get(skill) or self.grasps.get(approach) or DEFAULT_GRASPS[approach]
+        return spec if spec.frame else spec.model_copy(update={"frame": self.ee_frame})
 
     @model_validator(mode="after")
     def _ready_matches_joints(self) -> ArmSpec:
@@ -92,6 +215,9 @@ class CameraSpec(_Strict):
     fov_y_deg: float = Field(gt=1.0, lt=179.0)
     near_m: float = Field(default=0.05, gt=0.0)
     far_m: float = Field(default=3.0, gt=0.0)
+    # "scene": looks at the workspace (planners observe through the first one); "wrist": rides
+    # on an arm and looks along its approach.
+    role: Literal["scene", "wrist"] = "scene"
 
     @property
     def fy(self) -> float:
@@ -144,6 +270,8 @@ class RobotProfile(_Strict):
     home: dict[str, float] = {}
     workspace: Workspace
     source: Path | None = None  # the profile.toml it came from
+    # The URDF as written when it had package:// references: ``urdf`` is then a resolved copy.
+    urdf_original: Path | None = None
 
     @model_validator(mode="after")
     def _hands_exist(self) -> RobotProfile:
@@ -164,6 +292,12 @@ class RobotProfile(_Strict):
 
     def has(self, capability: str) -> bool:
         return capability in self.capabilities
+
+    @property
+    def scene_camera(self) -> str:
+        """The camera planners observe through: the first with role "scene" (else the first)."""
+        scene = [n for n, c in self.cameras.items() if c.role == "scene"]
+        return (scene or list(self.cameras))[0]
 
 
 def _urdf_joints(urdf: Path) -> dict[str, tuple[str, float, float]]:
@@ -214,7 +348,7 @@ def load_profile(path: str | Path) -> RobotProfile:
     except tomllib.TOMLDecodeError as e:
         raise ProfileError(path, "(syntax)", str(e)) from None
     if isinstance(raw.get("urdf"), str):
-        raw["urdf"] = str((path.parent / raw["urdf"]).resolve())
+        raw.update(_resolve_urdf(path, raw["urdf"]))
     raw["source"] = str(path)
     try:
         profile = RobotProfile.model_validate(raw)
@@ -223,6 +357,30 @@ def load_profile(path: str | Path) -> RobotProfile:
         raise ProfileError(path, field, problem) from None
     _cross_check(profile, path)
     return profile
+
+
+def _resolve_urdf(path: Path, urdf: str) -> dict[str, str]:
+    """The ``urdf`` field as a file: relative to the profile, or ``package://`` (ROS style).
+
+    A URDF that names its meshes with ``package://`` is replaced by a resolved copy (absolute
+    paths) that Pinocchio, placo and PyBullet all read; ``urdf_original`` keeps the one named.
+    """
+    from skillgraph.profiles.packages import PackageNotFound, resolve_package_uri, resolved_copy
+
+    try:
+        target = resolve_package_uri(urdf) if urdf.startswith("package://") else None
+    except PackageNotFound as e:
+        raise ProfileError(path, "urdf", str(e)) from None
+    target = target or (path.parent / urdf).resolve()
+    if not target.is_file():
+        return {"urdf": str(target)}  # reported by _cross_check
+    try:
+        copy = resolved_copy(target)
+    except PackageNotFound as e:
+        raise ProfileError(path, "urdf", f"{target.name}: {e}") from None
+    if copy == target:
+        return {"urdf": str(target)}
+    return {"urdf": str(copy), "urdf_original": str(target)}
 
 
 def _cross_check(p: RobotProfile, path: Path) -> None:
@@ -247,6 +405,9 @@ def _cross_check(p: RobotProfile, path: Path) -> None:
             need_joint(f"arms.{an}.joints[{i}]", j)
         need_frame(f"arms.{an}.base_frame", arm.base_frame)
         need_frame(f"arms.{an}.ee_frame", arm.ee_frame)
+        for gn, g in arm.grasps.items():
+            if g.frame is not None:
+                need_frame(f"arms.{an}.grasps.{gn}.frame", g.frame)
         for i, wp in enumerate(arm.ready):
             for j, v in zip(arm.joints, wp, strict=True):
                 _, lo, hi = joints[j]
@@ -261,8 +422,9 @@ def _cross_check(p: RobotProfile, path: Path) -> None:
             for j, v in zip(hand.joints, values, strict=True):
                 _, lo, hi = joints[j]
                 if not lo - 1e-9 <= v <= hi + 1e-9:
+                    where = "gripper.widths_m" if pn in getattr(hand.gripper, "widths_m", {}) else "postures"
                     raise ProfileError(
-                        path, f"hands.{hn}.postures.{pn}", f"{j}={v} outside [{lo}, {hi}]"
+                        path, f"hands.{hn}.{where}.{pn}", f"{j}={v} outside [{lo}, {hi}]"
                     )
     for cn, cam in p.cameras.items():
         need_frame(f"cameras.{cn}.mount_frame", cam.mount_frame)

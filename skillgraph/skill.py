@@ -60,6 +60,10 @@ class Skill(ABC):
     # and the pre-shape it opens to before approaching (default: "open").
     posture: ClassVar[str | None] = None
     preshape: ClassVar[str | None] = None
+    # How the hand closes: "posture" drives it to the posture, past contact, so the force-limited
+    # fingers squeeze; "guarded" stops once two links touch the object and squeezes only a little
+    # further (a fingertip pinch: driven on, the tips' arcs rise and ride over a thin object).
+    closing: ClassVar[str] = "posture"
     # Name of the learned policy checkpoint for this skill, if it has one.
     checkpoint: ClassVar[str | None] = None
     # How a world carries it out: a motion template name that worlds register handlers for.

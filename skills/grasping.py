@@ -78,4 +78,5 @@ class TopPinch(_Grasp):
     shape = "thin_flat"
     posture = "top_pinch"
     preshape = "pinch_open"
+    closing = "guarded"
     checkpoint = "top_pinch"

@@ -39,7 +39,10 @@ CATALOG: dict[str, SimObject] = {
             colour=WHITE,
             mass_kg=0.01,
             friction=1.0,
-            extents_m=(0.06, 0.06, 0.01),  # folded
+            # soft paper under soft fingertips: contact patches resist rolling and twisting
+            rolling_friction=0.005,
+            spinning_friction=0.005,
+            extents_m=(0.06, 0.06, 0.018),  # folded a few times: round fingertips need an edge to hold
         ),
         HumanHand(name="hand"),
         Cup(name="cup", colour=TEAL),

@@ -40,7 +40,7 @@ class ExpertPolicy:
     max_candidates = 400  # poses tried by IK per key pose
     top_grasp_heights_m = (0.025, 0.015, 0.035)  # grasp frame above the object's centre
     top_grasp_ahead_m = 0.01  # toward the fingertips (centred: the puck slips out, 0/3 seeds)
-    pinch_heights_m = (0.005, 0.008, 0.012)  # pinch point above the object's bottom
+    pinch_heights_m = (0.006, 0.008, 0.011)  # pinch point above the object's bottom
     max_checked = 40  # of those, checked by the motion (cheap checks first; path searches are budgeted)
 
     def __init__(self) -> None:
@@ -147,8 +147,15 @@ class ExpertPolicy:
         if pinch:
             axes = quat_to_matrix(pose.orientation)
             horiz = [axes[:, i] for i in range(3) if abs(axes[2, i]) < 0.7]
-            yaws = [math.atan2(a[1], a[0]) + flip for a in horiz for flip in (0.0, math.pi)]
-            yaws.sort(key=lambda y: abs(math.remainder(y - comfy, 2 * math.pi)))
+            # up to 30 deg off a side's normal: with fingertip friction near 1 the squeeze still
+            # holds, and a 6-DoF arm reaches a palm-down hand in only a 45-75 deg window of yaws
+            # (a square squeezed off-normal holds less well: an offset counts three times its
+            # angle away from the comfortable yaw; yaws more than 100 deg off it are out of reach)
+            turn = [(math.atan2(a[1], a[0]) + flip + math.radians(off), abs(off)) for a in horiz
+                    for flip in (0.0, math.pi) for off in (0, 15, -15, 30, -30)]
+            score = {y: math.degrees(abs(math.remainder(y - comfy, 2 * math.pi))) + 3 * off
+                     for y, off in turn}
+            yaws = sorted((y for y, off in turn if score[y] - 3 * off <= 100), key=score.get)
         else:
             yaws = [comfy + math.radians(15 * k) for k in sorted(range(-12, 12), key=abs)]
         z = np.array([0.0, 0.0, -1.0])
@@ -175,6 +182,7 @@ class ExpertPolicy:
         tried: list[str] = []
         seed = world.q_full()
         checked = 0
+        accept = self._collision_free(skill, params, world)
         for n, (frame, target) in enumerate(self._candidates(skill, params, world)):
             # Bounded search (counts, not seconds, so a seed still fixes the outcome): the full
             # check of a candidate (continuation IK, collision paths, maybe a path search) costs
@@ -185,9 +193,15 @@ class ExpertPolicy:
             if not isinstance(target, Target):
                 target = Target.pose(target)
             ik = self.ik(world, params.arm, frame)
-            res = ik.solve(target, seed)
+            # IK restarts until a solution is free of the body and the scene: the first one
+            # found from the hanging arm often folds the elbow into the torso
+            res = ik.solve(target, seed, accept=accept)
             if not res.converged:
-                tried.append(f"unreachable ({res.position_error_m * 1000:.0f} mm off)")
+                if accept.last and res.position_error_m < 0.002:  # reached, never clear
+                    tried.append(f"no collision-free IK solution: {accept.last[0]}")
+                else:
+                    tried.append(f"unreachable ({res.position_error_m * 1000:.0f} mm off)")
+                accept.last = []
                 continue
             checked += 1
             problems = check(params.arm, frame, target, res.q)
@@ -196,8 +210,26 @@ class ExpertPolicy:
                 continue
             q_arm = np.array([res.q[world.model.index(j)] for j in world.profile.arms[params.arm].joints])
             return KeyPose(params.arm, q_arm, self.name, {"frame": frame})
-        reasons = sorted(set(tried), key=tried.index)[-3:] or ["no candidate pose"]
+        reasons = _most_common(tried, 3) or ["no candidate pose"]
         raise InfeasibleError(f"{skill.name} of {params.obj} with the {params.arm} arm", reasons)
+
+    @staticmethod
+    def _collision_free(skill, params, world):
+        """``accept(q)`` for IK: the key configuration, hand pre-shaped for a grasp, touches
+        nothing but the object it is for (the motion's own check is still the judge)."""
+        from skillgraph.sim.motion import _Checks, _with_posture
+
+        checks = _Checks(world, touch=(params.obj,))
+        preshape = skill.preshape if skill.motion == "grasp" else None
+
+        def accept(q: np.ndarray) -> bool:
+            if preshape:
+                q = _with_posture(world, q, params.arm, preshape)
+            accept.last = checks.config(q, touching=True)  # the reason of the latest rejection
+            return not accept.last
+
+        accept.last = []
+        return accept
 
     def _candidates(self, skill, params, world):
         motion = skill.motion
@@ -285,6 +317,16 @@ class ExpertPolicy:
                         xy = cup[:2] - ahead * z[:2] * mouth * math.sin(tilt) * reach
                         height = cup_top + above - mouth * math.cos(tilt)
                         yield None, _pose(r @ ee[:3, :3], np.r_[xy, height])
+
+
+def _most_common(reasons: list[str], n: int) -> list[str]:
+    """The ``n`` most frequent reasons, the kind of a reason being its text before any figure
+    in brackets (\"unreachable (248 mm off)\" counts with \"unreachable (251 mm off)\")."""
+    kinds: dict[str, list[str]] = {}
+    for r in reasons:
+        kinds.setdefault(r.split(" (")[0], []).append(r)
+    ranked = sorted(kinds.values(), key=len, reverse=True)[:n]
+    return [f"{rs[0]} (x{len(rs)})" if len(rs) > 1 else rs[0] for rs in ranked]
 
 
 def _vertical_axis(ee: np.ndarray) -> np.ndarray:

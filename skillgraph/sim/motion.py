@@ -115,6 +115,27 @@ class MotionBehaviour(Behaviour):
             w.step(max(1, round(1.0 / (w.profile.control_rate_hz * w.client.time_step_s))))
             yield
 
+    def close_guarded(self, arm: str, posture: str, obj: str, seconds: float = 0.8,
+                      squeeze: float = 0.1, force_scale: float = 1.0):
+        """Close toward ``posture`` until two of the hand's links touch ``obj``, then command
+        ``squeeze`` (a fraction of the whole closing) further and stop there."""
+        w = self.world
+        hand = w.profile.hands[w.profile.arms[arm].hand]
+        start = w.robot.q_array(hand.joints)
+        goal = np.array(hand.postures[posture])
+        body = w.scene[obj].body
+        n = max(1, round(seconds * w.profile.control_rate_hz))
+        for k in range(1, n + 1):
+            a = k / n
+            if len(w.robot.contacts_with(body, hand.contact_links)) >= 2:
+                a = min(1.0, a + squeeze)
+            q = start + (goal - start) * a
+            w.robot.command(dict(zip(hand.joints, q, strict=True)), force_scale)
+            w.step(max(1, round(1.0 / (w.profile.control_rate_hz * w.client.time_step_s))))
+            yield
+            if a > k / n:
+                return
+
     def wait(self, seconds: float):
         n = max(1, round(seconds * self.world.profile.control_rate_hz))
         for _ in range(n):
@@ -439,7 +460,10 @@ class GraspMotion(MotionBehaviour):
         yield from self.play("insert", [self.arm_dict(arm, plan["pre"]), self.arm_dict(arm, plan["key"])],
                              scale=0.5)
         self.say(f"closing to {posture}")
-        yield from self.hand_to(arm, posture, 0.8)
+        if self.skill.closing == "guarded":
+            yield from self.close_guarded(arm, posture, p.obj, 0.8)
+        else:
+            yield from self.hand_to(arm, posture, 0.8)
         yield from self.wait(0.3)
         self.say(f"lifting the {p.obj}")
         yield from self.play("lift", [self.arm_dict(arm, plan["key"]), self.arm_dict(arm, plan["lift"])],

@@ -17,6 +17,9 @@ from skillgraph.sim.client import SimClient
 from skillgraph.sim.pose import Pose
 
 
+HAND_FRICTION = 1.2  # finger and palm pads (Coulomb), as rubber on paper or aluminium
+
+
 class RobotBody:
     """The profile's robot, loaded fixed-base at the profile's base placement.
 
@@ -43,6 +46,11 @@ class RobotBody:
                 self.joint_index[name] = j
                 self.max_force[name] = float(info[10]) if info[10] > 0 else 50.0
                 self.max_velocity[name] = float(info[11]) if info[11] > 0 else 3.0
+        # Rubber-padded hands: PyBullet multiplies the two bodies' coefficients, and its default
+        # 0.5 on the fingers halves every object's grip (a pinched tissue slid out at 0.5).
+        for hand in profile.hands.values():
+            for link in hand.contact_links:
+                client.changeDynamics(self.id, self.link_index[link], lateralFriction=HAND_FRICTION)
         # Default motors off their velocity mode so joints hold position from the start.
         self.reset(self.home())
 

@@ -87,7 +87,11 @@ def test_squashed_can_shape_is_seeded():
 def test_tissue_is_a_small_folded_square():
     tissue = CATALOG["tissue"]
     assert tissue.kind == "tissue"
-    assert tissue.size_m == pytest.approx((0.06, 0.06, 0.01))
+    w, d, h = tissue.size_m
+    assert w == pytest.approx(d)  # a square
+    # flat enough to read as thin_flat (under 3 cm), thick enough for round fingertips to pinch
+    assert 0.015 <= h < 0.03 and h < w / 3
+    assert tissue.rolling_friction > 0  # soft paper: contact patches resist the pinch's seesaw
     assert tissue.mass_kg == pytest.approx(0.01) and tissue.friction == pytest.approx(1.0)
 
 
