@@ -106,6 +106,8 @@ class CollisionChecker:
         model: The robot model.
         obstacles: Scene primitives (world frame).
         margin_m: Report pairs closer than this (0: only actual contact).
+        scene_margin_m: The margin of robot-obstacle pairs, if not ``margin_m`` (clearance from
+            the scene without flagging links that sit close to each other by design).
         touch_ok: Obstacle names the hands may touch (the object being grasped).
 
     """
@@ -116,6 +118,7 @@ class CollisionChecker:
         obstacles: Sequence[Obstacle] = (),
         *,
         margin_m: float = 0.0,
+        scene_margin_m: float | None = None,
         touch_ok: Iterable[str] = (),
     ):
         self.model, self.margin_m = model, margin_m
@@ -135,8 +138,9 @@ class CollisionChecker:
         self.geom_model = gm
         self._add_pairs()
         self.geom_data = gm.createData()
-        for req in self.geom_data.collisionRequests:
-            req.security_margin = margin_m
+        scene = margin_m if scene_margin_m is None else scene_margin_m
+        for pair, req in zip(gm.collisionPairs, self.geom_data.collisionRequests, strict=True):
+            req.security_margin = scene if pair.second >= self._n_robot else margin_m
             req.enable_contact = True
             req.num_max_contacts = 1
 

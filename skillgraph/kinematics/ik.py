@@ -234,6 +234,7 @@ class ArmIK:
         target: Target,
         seed_q: np.ndarray | None = None,
         accept: Callable[[np.ndarray], bool] | None = None,
+        max_rejections: int | None = None,
     ) -> IKResult:
         """Solve for ``target`` from ``seed_q`` (default: home).
 
@@ -245,6 +246,8 @@ class ArmIK:
             seed_q: Start configuration; also gives the values of every non-arm joint.
             accept: Optional test of a converged ``q`` (e.g. collision-free); a rejected solution
                 counts as not converged and the search goes on with the next restart.
+            max_rejections: Give up after this many rejected solutions (default: never; a
+                target whose every solution collides would otherwise cost every restart).
 
         Returns:
             The first accepted converged attempt, or the best attempt (smallest weighted error;
@@ -253,17 +256,18 @@ class ArmIK:
         """
         seed = self.model.home_q() if seed_q is None else np.asarray(seed_q, dtype=float)
         seed = self.model.clip(seed)
-        best, total = None, 0
+        best, total, rejected = None, 0, 0
         rng = np.random.default_rng(0)
         for attempt in range(self.restarts + 1):
             start = seed if attempt == 0 else self.model.random_q(rng, self.joints, seed)
             result = self._attempt(target, start)
             if result.converged and accept is not None and not accept(result.q):
                 result = result._replace(converged=False)
+                rejected += 1
             total += result.iterations
             score = result.position_error_m + 0.05 * result.orientation_error_rad
             if best is None or result.converged or score < best[0]:
                 best = (score, result)
-            if result.converged:
+            if result.converged or (max_rejections is not None and rejected >= max_rejections):
                 break
         return best[1]._replace(iterations=total)

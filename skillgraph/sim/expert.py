@@ -41,6 +41,7 @@ class ExpertPolicy:
     top_grasp_heights_m = (0.025, 0.015, 0.035)  # grasp frame above the object's centre
     top_grasp_ahead_m = 0.01  # toward the fingertips (centred: the puck slips out, 0/3 seeds)
     pinch_heights_m = (0.006, 0.008, 0.011)  # pinch point above the object's bottom
+    max_rejections = 6  # IK solutions in collision before a candidate pose is given up
     max_checked = 40  # of those, checked by the motion (cheap checks first; path searches are budgeted)
 
     def __init__(self) -> None:
@@ -68,7 +69,7 @@ class ExpertPolicy:
             yield from ((None, t) for t in self.side_poses(world, params.arm, centre, bottom_z, top_z))
         elif skill.posture == "top_pinch":
             # thumb and index close across one of the object's horizontal sides, at mid-height
-            frame = world.profile.arms[params.arm].ee_frame.replace("grasp", "pinch")
+            frame = world.profile.arms[params.arm].grasp("top_pinch", "top").frame
             for rot in self._top_rotations(world, params.arm, pose, corners, pinch=True):
                 for h in self.pinch_heights_m:  # the lowest whose fingertips clear the table
                     yield frame, _pose(rot, np.r_[centre[:2], bottom_z + h])
@@ -195,7 +196,7 @@ class ExpertPolicy:
             ik = self.ik(world, params.arm, frame)
             # IK restarts until a solution is free of the body and the scene: the first one
             # found from the hanging arm often folds the elbow into the torso
-            res = ik.solve(target, seed, accept=accept)
+            res = ik.solve(target, seed, accept=accept, max_rejections=self.max_rejections)
             if not res.converged:
                 if accept.last and res.position_error_m < 0.002:  # reached, never clear
                     tried.append(f"no collision-free IK solution: {accept.last[0]}")

@@ -95,7 +95,8 @@ class MotionBehaviour(Behaviour):
         worst = 0.0
         steps_per_sample = max(1, round(1.0 / (w.profile.control_rate_hz * w.client.time_step_s)))
         for k in range(len(traj.times)):
-            w.robot.command(dict(zip(joints, traj.positions[k], strict=True)))
+            w.robot.command(dict(zip(joints, traj.positions[k], strict=True)),
+                            velocity=dict(zip(joints, traj.velocities[k], strict=True)))
             w.step(steps_per_sample)
             actual = w.robot.q_array(joints)
             worst = max(worst, float(np.abs(actual - traj.positions[k]).max()))
@@ -196,6 +197,11 @@ def _part_obstacles(name: str, parts, world_from_obj: np.ndarray):
 class _Checks:
     """Feasibility of a motion's configurations and paths, as one-line reasons."""
 
+    # Routes keep this far from everything where they can: the arm tracks its trajectory to
+    # about 0.05 rad, a centimetre at the hand, and a route planned at zero clearance met the
+    # can it was going to grasp.
+    route_margin_m = 0.015
+
     def __init__(self, world, touch: tuple[str, ...] = (), skip: tuple[str, ...] = (),
                  searches: int = 1, extra: tuple = ()):
         from skillgraph.kinematics.collision import CollisionChecker
@@ -204,6 +210,7 @@ class _Checks:
         obstacles = scene_obstacles(world, skip) + list(extra)
         self.model = world.model
         self.free = CollisionChecker(world.model, obstacles)
+        self.clear = CollisionChecker(world.model, obstacles, scene_margin_m=self.route_margin_m)
         self.touch = CollisionChecker(world.model, obstacles, touch_ok=touch) if touch else self.free
         self._segments: dict[tuple, list[str]] = {}
 
@@ -211,7 +218,7 @@ class _Checks:
         return self.path([q], touching)
 
     def path(self, qs: list[np.ndarray], touching: bool = False,
-             from_contact: bool = False) -> list[str]:
+             from_contact: bool = False, margin: bool = False) -> list[str]:
         """Violations along the straight joint-space segments through ``qs``.
 
         Args:
@@ -221,7 +228,7 @@ class _Checks:
         """
         from skillgraph.kinematics.feasibility import check_path
 
-        checker = self.touch if touching else self.free
+        checker = self.touch if touching else self.clear if margin else self.free
         if not from_contact:
             return [str(v) for v in check_path(self.model, qs, checker=checker).violations]
         allowed = {(c.link, c.other) for c in checker.contacts(qs[0])}
@@ -240,11 +247,12 @@ class _Checks:
                     return out
         return out
 
-    def segment(self, a: np.ndarray, b: np.ndarray, from_contact: bool = False) -> bool:
+    def segment(self, a: np.ndarray, b: np.ndarray, from_contact: bool = False,
+                margin: bool = False) -> bool:
         """Whether the straight segment a-b is clear (memoised: roadmap edges are shared)."""
-        key = (a.tobytes(), b.tobytes(), from_contact)
+        key = (a.tobytes(), b.tobytes(), from_contact, margin)
         if key not in self._segments:
-            self._segments[key] = self.path([a, b], from_contact=from_contact)
+            self._segments[key] = self.path([a, b], from_contact=from_contact, margin=margin)
         return not self._segments[key]
 
 
@@ -309,29 +317,33 @@ def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks
 
     from skillgraph.kinematics.path_planner import plan_path
 
-    problems = checks.path([start, goal], from_contact=from_contact)
-    if not problems:
-        return [start, goal], []
     nodes = [start, *_ready_chain(world, arm, start)]
     nodes += list(via_goal)
     nodes.append(goal)
-    g = nx.Graph()
-    g.add_nodes_from(range(len(nodes)))
-    for i in range(len(nodes)):
-        for j in range(i + 1, len(nodes)):
-            if (i, j) != (0, len(nodes) - 1):
-                g.add_edge(i, j, w=float(np.abs(nodes[i] - nodes[j]).max()))
     target = len(nodes) - 1
-    while True:  # lazy shortest path: check the edges of the best candidate, drop blocked ones
-        try:
-            best = nx.shortest_path(g, 0, target, weight="w")
-        except nx.NetworkXNoPath:
-            break
-        blocked = [(a, b) for a, b in zip(best, best[1:], strict=False)
-                   if not checks.segment(nodes[a], nodes[b], from_contact and a == 0)]
-        if not blocked:
-            return [nodes[i] for i in best], []
-        g.remove_edges_from(blocked)
+    problems = []
+    for margin in (True, False):  # a way with clearance to spare, else any clear way
+        edge = checks.segment(start, goal, from_contact, margin)
+        if edge:
+            return [start, goal], []
+        if not margin:
+            problems = checks.path([start, goal], from_contact=from_contact)
+        g = nx.Graph()
+        g.add_nodes_from(range(len(nodes)))
+        for i in range(len(nodes)):
+            for j in range(i + 1, len(nodes)):
+                if (i, j) != (0, target):
+                    g.add_edge(i, j, w=float(np.abs(nodes[i] - nodes[j]).max()))
+        while True:  # lazy shortest path: check the edges of the best candidate, drop blocked ones
+            try:
+                best = nx.shortest_path(g, 0, target, weight="w")
+            except nx.NetworkXNoPath:
+                break
+            blocked = [(a, b) for a, b in zip(best, best[1:], strict=False)
+                       if not checks.segment(nodes[a], nodes[b], from_contact and a == 0, margin)]
+            if not blocked:
+                return [nodes[i] for i in best], []
+            g.remove_edges_from(blocked)
     if checks.searches <= 0:
         return [], problems
     checks.searches -= 1

@@ -83,13 +83,21 @@ class RobotBody:
     def q_array(self, joints: list[str]) -> np.ndarray:
         return np.array(list(self.q(joints).values()))
 
-    def command(self, q: Mapping[str, float], force_scale: float = 1.0) -> None:
-        """Position targets for some joints (the others keep their last targets)."""
+    def command(self, q: Mapping[str, float], force_scale: float = 1.0,
+                velocity: Mapping[str, float] | None = None) -> None:
+        """Position targets for some joints (the others keep their last targets).
+
+        Args:
+            velocity: the trajectory's joint velocities at this sample (feed-forward). Without
+                them PyBullet's motor damps toward zero velocity and the arm lags its
+                trajectory (0.015 rad against 0.006 on a fast reach).
+        """
         names = list(q)
         idx = [self._idx(j) for j in names]
         self.client.setJointMotorControlArray(
             self.id, idx, self.client.POSITION_CONTROL,
             targetPositions=[float(q[j]) for j in names],
+            targetVelocities=[float(velocity[j]) if velocity else 0.0 for j in names],
             forces=[self.max_force[j] * force_scale for j in names],
             positionGains=[0.3] * len(names),
         )

@@ -97,3 +97,31 @@ def test_path_of_one_waypoint_and_bad_resolution(model):
     assert check_path(model, [model.home_q()]).ok
     with pytest.raises(ValueError):
         check_path(model, [model.home_q()], resolution_rad=0.0)
+
+
+def test_scene_margin_flags_near_obstacles_but_not_the_robots_own_links(model):
+    from skillgraph.kinematics.collision import CollisionChecker
+
+    q = model.q_from_dict({"r_shoulder_pitch": -1.4, "r_shoulder_roll": -0.5, "r_elbow": 0.4})
+    palm = model.frame_position(q, "r_palm")
+    ball = Obstacle.sphere("ball", 0.03, palm + [0.0, 0.0, 0.10])  # clear of the palm by cm
+    exact = CollisionChecker(model, [ball])
+    near = CollisionChecker(model, [ball], scene_margin_m=0.10)
+    everything = CollisionChecker(model, [ball], margin_m=0.10)
+    assert exact.contacts(q) == []
+    assert {c.other for c in near.contacts(q)} == {"ball"}  # within 10 cm of the scene
+    # a margin on every pair also flags links that sit close to each other by design
+    assert any(not c.scene for c in everything.contacts(q))
+
+
+def test_ik_gives_up_after_the_allowed_rejections(right_ik, model):
+    target = Target.axis_aligned([0.40, -0.15, 0.85], [0, 0, 1], [0, 0, -1])
+    calls = []
+
+    def never(q):
+        calls.append(q)
+        return False
+
+    res = right_ik.solve(target, model.home_q(), accept=never, max_rejections=3)
+    assert not res.converged and len(calls) == 3
+    assert right_ik.solve(target, model.home_q(), accept=lambda q: True).converged
