@@ -38,7 +38,9 @@ class ExpertPolicy:
 
     name = "expert"
     max_candidates = 400  # poses tried by IK per key pose
-    top_grasp_heights_m = (0.025, 0.015, 0.035)  # grasp frame above the object's centre
+    # grasp frame above the object's top (the squashed can: 4 cm tall, so 2.5 cm above its
+    # centre); the fingers sweep 2-4 cm below it and wrap the top of anything taller
+    top_grasp_heights_m = (0.004, -0.006, 0.014)
     top_grasp_ahead_m = 0.01  # toward the fingertips (centred: the puck slips out, 0/3 seeds)
     pinch_heights_m = (0.006, 0.008, 0.011)  # pinch point above the object's bottom
     max_rejections = 6  # IK solutions in collision before a candidate pose is given up
@@ -78,7 +80,7 @@ class ExpertPolicy:
             # toward the thumb: the frame sits above the object and a little toward the fingers.
             for rot in self._top_rotations(world, params.arm, pose, corners, pinch=False):
                 for dz in self.top_grasp_heights_m:
-                    yield None, _pose(rot, np.r_[centre[:2], 0.5 * (top_z + bottom_z) + dz]
+                    yield None, _pose(rot, np.r_[centre[:2], top_z + dz]
                                       + rot[:, 0] * self.top_grasp_ahead_m)
 
     @staticmethod

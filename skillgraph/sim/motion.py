@@ -117,24 +117,32 @@ class MotionBehaviour(Behaviour):
             yield
 
     def close_guarded(self, arm: str, posture: str, obj: str, seconds: float = 0.8,
-                      squeeze: float = 0.1, force_scale: float = 1.0):
-        """Close toward ``posture`` until two of the hand's links touch ``obj``, then command
-        ``squeeze`` (a fraction of the whole closing) further and stop there."""
+                      squeeze: float = 0.1):
+        """Close toward ``posture`` digit by digit: each closing joint stops where a link it
+        moves touches ``obj`` (the first tip to arrive does not push the object ahead of it);
+        once every closing joint has stopped or arrived, all squeeze ``squeeze`` (a fraction
+        of their whole closing) further."""
         w = self.world
         hand = w.profile.hands[w.profile.arms[arm].hand]
         start = w.robot.q_array(hand.joints)
         goal = np.array(hand.postures[posture])
         body = w.scene[obj].body
+        moves = [w.robot.links_moved_by(j) for j in hand.joints]
+        closing = np.abs(goal - start) > 1e-6
+        stopped = ~closing
+        frac = np.zeros(len(start))
         n = max(1, round(seconds * w.profile.control_rate_hz))
-        for k in range(1, n + 1):
-            a = k / n
-            if len(w.robot.contacts_with(body, hand.contact_links)) >= 2:
-                a = min(1.0, a + squeeze)
-            q = start + (goal - start) * a
-            w.robot.command(dict(zip(hand.joints, q, strict=True)), force_scale)
+        for _ in range(n):
+            touching = w.robot.contacts_with(body, hand.contact_links)
+            stopped |= np.array([bool(m & touching) for m in moves])
+            frac = np.where(stopped, frac, np.minimum(1.0, frac + 1.0 / n))
+            done = bool(np.all(stopped | (frac >= 1.0)))
+            q = start + (goal - start) * np.where(done & stopped & closing,
+                                                  np.minimum(1.0, frac + squeeze), frac)
+            w.robot.command(dict(zip(hand.joints, q, strict=True)))
             w.step(max(1, round(1.0 / (w.profile.control_rate_hz * w.client.time_step_s))))
             yield
-            if a > k / n:
+            if done:
                 return
 
     def wait(self, seconds: float):

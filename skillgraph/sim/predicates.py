@@ -33,7 +33,9 @@ TRUE_SHAPE = {
     "hand": "hand", "cup": "container", "mug": "container", "box": "unknown", "ball": "unknown",
     "obstacle": "unknown",
 }
-_UPRIGHT_KINDS = {"can", "bottle", "cup", "mug", "box"}
+# Upright: the body's z axis within upright_deg of vertical; for the flat kinds (a squashed
+# can, a tissue) that is lying on their flat side, as they rest (a placed one must be, too).
+_UPRIGHT_KINDS = {"can", "bottle", "cup", "mug", "box", "squashed_can", "tissue"}
 _GRASPABLE = {"can", "bottle", "squashed_can", "tissue", "cup", "mug", "box", "ball"}
 
 

@@ -110,6 +110,20 @@ class RobotBody:
         s = self.client.getLinkState(self.id, i, computeForwardKinematics=1)
         return Pose(tuple(s[4]), tuple(s[5])).matrix()
 
+    def links_moved_by(self, joint: str) -> set[str]:
+        """Names of the links downstream of ``joint`` (its child link and everything below)."""
+        if not hasattr(self, "_below"):
+            parent = {j: self.client.getJointInfo(self.id, j)[16]
+                      for j in range(self.client.getNumJoints(self.id))}
+            names = {v: k for k, v in self.link_index.items()}
+            self._below = {}
+            for j in parent:  # a link's index is its joint's index
+                k = j
+                while k != -1:
+                    self._below.setdefault(k, set()).add(names[j])
+                    k = parent[k]
+        return self._below.get(self._idx(joint), set())
+
     def contacts_with(self, body: int, links: list[str] | None = None) -> set[str]:
         """Names of this robot's links touching ``body`` (optionally only among ``links``)."""
         names = {v: k for k, v in self.link_index.items()}

@@ -55,6 +55,22 @@ def test_lift_up_lifts_the_squashed_can(seed):
 
 @pytest.mark.slow
 @pytest.mark.sim
+def test_top_pinch_lifts_the_tissue():
+    """Seed 1008 (one scene of the benchmark's range, a regression check, not a rate): the tips
+    close digit by digit and the tissue comes up between thumb and index."""
+    t = run_trial(CASE["top_pinch/tissue"], 1008)
+    assert t.ok, t.reason
+
+
+@pytest.mark.slow
+@pytest.mark.sim
+def test_lift_up_takes_a_can_whose_side_is_blocked():
+    t = run_trial(CASE["lift_up/fanta (side blocked)"], 1000)
+    assert t.ok, t.reason
+
+
+@pytest.mark.slow
+@pytest.mark.sim
 def test_pour_fills_the_cup():
     """Seed 1000, the first of the benchmark's range (where the pour succeeds in 6 of 15 scored
     seeds: a regression check of one scene, not a rate)."""
