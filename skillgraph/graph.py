@@ -150,8 +150,12 @@ class SkillGraph:
         """Check the graph symbolically and return the state it should leave.
 
         Rejects unknown skills, parameters of the wrong type, cycles, skills the robot lacks the
-        capabilities for, and any node whose preconditions are not met by the initial state and
-        the effects of the nodes before it. Alternatives must be valid in the same state.
+        capabilities for, and any node none of whose invocations (the skill, then its
+        alternatives, in order) has its preconditions met by the initial state and the effects
+        of the nodes before it. The state goes on with the effects of the first that has: the
+        executor refuses the others before anything moves and runs that one (a perceived
+        "side clear" the live state contradicts then falls to the planner's lift_up, instead of
+        the whole request being refused).
 
         Raises:
             GraphValidationError: naming the node and the problem.
@@ -163,23 +167,22 @@ class SkillGraph:
         state = initial
         for node_id in self.order():
             inv = self.node(node_id)
-            skill, p = self._bind(node_id, inv, skills, robot)
-            missing = [lit for lit in skill.preconditions(p) if not state.holds(lit)]
-            if missing:
+            bound = [self._bind(node_id, inv, skills, robot)]  # bad names and params: always
+            bound += [self._bind(node_id, alt, skills, robot) for alt in inv.alternatives]
+            chosen, why = None, []
+            for skill, p in bound:
+                missing = [lit for lit in skill.preconditions(p) if not state.holds(lit)]
+                if not missing:
+                    chosen = (skill, p)
+                    break
+                why.append(f"{skill.describe(p)}: precondition {missing[0]} does not hold")
+            if chosen is None:
+                alts = f" (nor for its alternatives: {'; '.join(why[1:])})" if len(why) > 1 else ""
                 raise GraphValidationError(
                     node_id,
-                    f"{skill.describe(p)}: precondition {missing[0]} does not hold "
-                    f"before it runs (state: {', '.join(map(str, state)) or 'empty'})",
+                    f"{why[0]} before it runs{alts} (state: {', '.join(map(str, state)) or 'empty'})",
                 )
-            for alt in inv.alternatives:
-                a_skill, a_p = self._bind(node_id, alt, skills, robot)
-                a_missing = [lit for lit in a_skill.preconditions(a_p) if not state.holds(lit)]
-                if a_missing:
-                    raise GraphValidationError(
-                        node_id,
-                        f"alternative {a_skill.describe(a_p)}: precondition {a_missing[0]} does not hold",
-                    )
-            eff = skill.effects(p)
+            eff = chosen[0].effects(chosen[1])
             state = state.apply(eff.add, eff.delete)
         return state
 

@@ -273,10 +273,11 @@ class ExpertPolicy:
         offset = ee[:3, 3] - obj
         others = table_neighbours(world, params.obj)
         if params.region == "middle":
-            side = {"right": -1.0, "left": 1.0}.get(params.toward or "", 0.0)
-            want = np.array([0.5 * sum(ws.x_m), 0.06 * side])
+            # the strip both arms reach, centre first: toward the taker's side the giving arm
+            # folds its elbow into the torso (the taker's own reach is checked below)
+            want = np.array([0.5 * sum(ws.x_m), 0.0])
             spots = [np.array([x, y]) for x in np.arange(ws.x_m[0] + 0.03, ws.x_m[1] - 0.02, 0.03)
-                     for y in np.arange(-0.09, 0.0901, 0.03)]
+                     for y in np.arange(-0.12, 0.1201, 0.03)]
         else:
             want = obj[:2]
             spots = [np.array([x, y]) for x in np.arange(ws.x_m[0], ws.x_m[1] + 1e-9, 0.03)

@@ -55,10 +55,26 @@ def test_empty_graph_is_rejected(fanta_state):
         sg.SkillGraph().validate(fanta_state)
 
 
-def test_alternative_must_be_valid_too(fanta_state):
+def test_a_node_is_valid_when_one_of_its_invocations_is(fanta_state):
+    """The executor tries the skill, then its alternatives: validation asks that one holds."""
     g = sg.SkillGraph()
-    g.add("side_grasp", {"obj": "fanta"}, alternatives=[("top_pinch", {"obj": "fanta"})])
-    with pytest.raises(sg.GraphValidationError, match="alternative top_pinch.*ShapeIs"):
+    g.add("top_pinch", {"obj": "fanta"}, alternatives=[("side_grasp", {"obj": "fanta"})])
+    after = g.validate(fanta_state)
+    assert sg.Holding("right", "fanta") in after  # the side grasp's effects carry on
+
+
+def test_a_node_none_of_whose_invocations_holds_names_them_all(fanta_state):
+    g = sg.SkillGraph()
+    g.add("top_pinch", {"obj": "fanta"}, alternatives=[("lift_up", {"obj": "sprite"})])
+    with pytest.raises(sg.GraphValidationError,
+                       match=r"top_pinch.*ShapeIs.*nor for its alternatives: lift_up.*sprite"):
+        g.validate(fanta_state)
+
+
+def test_an_alternative_with_an_unknown_skill_is_rejected(fanta_state):
+    g = sg.SkillGraph()
+    g.add("side_grasp", {"obj": "fanta"}, alternatives=[("teleport", {"obj": "fanta"})])
+    with pytest.raises(sg.GraphValidationError, match="unknown skill 'teleport'"):
         g.validate(fanta_state)
 
 
