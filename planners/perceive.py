@@ -26,6 +26,7 @@ class Seen(BaseModel):
     score: float
     mask: np.ndarray
     foot_xy_m: tuple[float, float] | None = None  # where it stands on the table (see ``footprint``)
+    height_m: float | None = None  # how tall it stands, measured with the footprint
     foot_known: bool = False
 
     @property
@@ -36,7 +37,7 @@ class Seen(BaseModel):
 def footprint(s: Seen, obs) -> tuple[float, float] | None:
     """Where ``s`` stands on the table (m), measured on first use; None off the table."""
     if not s.foot_known:
-        s.foot_xy_m = None if s.recipient else _foot(s.mask, obs)
+        s.foot_xy_m, s.height_m = (None, None) if s.recipient else _foot(s.mask, obs)
         s.foot_known = True
     return s.foot_xy_m
 
@@ -111,11 +112,11 @@ def _merge_pieces(
     return out
 
 
-def _foot(mask: np.ndarray, obs) -> tuple[float, float] | None:
+def _foot(mask: np.ndarray, obs) -> tuple[tuple[float, float] | None, float | None]:
     if obs.camera_model is None or obs.table_z is None:
-        return None
+        return None, None
     desc = describe(mask, obs.camera_model, obs.table_z)
-    return desc.foot_xy_m if desc.on_table else None
+    return (desc.foot_xy_m, desc.height_m) if desc.on_table else (None, None)
 
 
 def _unknown(
@@ -184,6 +185,7 @@ class ApproachConfig(BaseModel):
     corridor_half_width_m: float = 0.07  # the hand's path from the robot side
     corridor_length_m: float = 0.16
     top_clearance_m: float = 0.05  # free radius a top-down grasp needs
+    low_m: float = 0.035  # lower than this, a thing in the corridor is passed over (a tissue)
     near_px: int = 250  # objects further than this in the image are not measured
 
 
@@ -208,9 +210,9 @@ def approaches(
         dist = float(np.linalg.norm(q))
         along = float(q @ toward_robot)
         across = abs(float(q[0] * toward_robot[1] - q[1] * toward_robot[0]))
-        if dist < c.side_clearance_m or (
-            0 < along < c.corridor_length_m and across < c.corridor_half_width_m
-        ):
+        low = s.height_m is not None and s.height_m < c.low_m
+        in_corridor = 0 < along < c.corridor_length_m and across < c.corridor_half_width_m
+        if dist < c.side_clearance_m or (in_corridor and not low):
             side_block.append(f"{s.name} {dist * 100:.0f} cm away")
         if dist < c.top_clearance_m:
             top_block.append(s.name)

@@ -49,6 +49,7 @@ class Thresholds(BaseModel):
     corridor_half_width_m: float = 0.07
     corridor_length_m: float = 0.16
     top_clearance_m: float = 0.05
+    low_m: float = 0.035  # lower than this, a thing in the corridor is passed over (the planner's rule)
 
 
 def read_state(world, th: Thresholds) -> State:
@@ -106,7 +107,7 @@ def _approaches(world, th: Thresholds) -> set[Predicate]:
     """ApproachClear from the true footprints, with the same geometry the planner uses."""
     sc = world.scene
     on_table = [n for n in sc.names() if sc.kind(n) in _GRASPABLE | {"obstacle"}]
-    xy = {n: np.array(sc.pose(n).position[:2]) for n in on_table}
+    xy = {n: _xyh(world, n) for n in on_table}
     out: set[Predicate] = set()
     for n in on_table:
         if sc.kind(n) not in _GRASPABLE:
@@ -119,24 +120,35 @@ def _approaches(world, th: Thresholds) -> set[Predicate]:
     return out
 
 
-def table_neighbours(world, exclude: str) -> list[np.ndarray]:
-    """xy of everything on the table that blocks an approach, but ``exclude``."""
+def _xyh(world, name: str) -> np.ndarray:
+    """(x, y, height above the table) of an object."""
     sc = world.scene
-    return [np.array(sc.pose(n).position[:2]) for n in sc.names()
+    top = sc.box_corners(name)[:, 2].max()
+    return np.r_[sc.pose(name).position[:2], top - world.profile.workspace.table_height_m]
+
+
+def table_neighbours(world, exclude: str) -> list[np.ndarray]:
+    """(x, y, height) of everything on the table that blocks an approach, but ``exclude``."""
+    sc = world.scene
+    return [_xyh(world, n) for n in sc.names()
             if n != exclude and sc.kind(n) in _GRASPABLE | {"obstacle"}]
 
 
 def approaches_at(p: np.ndarray, others: list[np.ndarray], th: Thresholds) -> tuple[bool, bool]:
-    """(side clear, top clear) for an object at ``p`` among ``others`` (xy, m): nothing within
-    the clearances, nor in the corridor from ``p`` toward the robot base."""
+    """(side clear, top clear) for an object at ``p`` (xy, m) among ``others`` (xy, or xy and
+    height): nothing within the clearances, nor, unless lower than ``th.low_m`` (a tissue the
+    hand passes over), in the corridor from ``p`` toward the robot base."""
+    p = np.asarray(p, dtype=float)[:2]
     toward = -p / max(np.linalg.norm(p), 1e-9)
     side = top = True
     for o in others:
-        q = o - p
+        low = len(o) > 2 and o[2] < th.low_m
+        q = np.asarray(o[:2], dtype=float) - p
         dist = float(np.linalg.norm(q))
         along = float(q @ toward)
         across = abs(float(q[0] * toward[1] - q[1] * toward[0]))
-        if dist < th.side_clearance_m or (0 < along < th.corridor_length_m and across < th.corridor_half_width_m):
+        in_corridor = 0 < along < th.corridor_length_m and across < th.corridor_half_width_m
+        if dist < th.side_clearance_m or (in_corridor and not low):
             side = False
         if dist < th.top_clearance_m:
             top = False

@@ -141,3 +141,22 @@ def test_semantic_ablation_picks_from_the_name(bar_scene):
     )
     assert [n.skill for n in geo.graph.nodes()] == ["lift_up"]  # crushed: measured
     assert [n.skill for n in sem.graph.nodes()] == ["side_grasp"]  # "a can is a cylinder"
+
+
+@pytest.mark.parametrize("item, skill", [("tissue", "side_grasp"), ("box", "lift_up")])
+def test_only_a_thing_tall_enough_to_meet_the_hand_blocks_the_side(item, skill):
+    """Something 12 cm in front of the Fanta, in the corridor the hand comes along: a flat
+    tissue is passed over, an 8 cm box blocks it; the planner (from pixels) and the live state
+    (from true poses) agree."""
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.scene import scene_spec
+    from skillgraph.sim.world import SimWorld
+
+    spec = scene_spec("bar").with_obstacle("fanta", gap_m=0.055, item=item, name="blocker")
+    world = SimWorld(load_robot("humanoid"), spec, 0)
+    try:
+        plan = RuleBasedPlanner().plan("I want Fanta", world.observe(), PlanningContext())
+        assert plan.graph.nodes()[0].skill == skill
+        assert (ApproachClear("fanta", "side") in world.state()) == (skill == "side_grasp")
+    finally:
+        world.close()

@@ -28,6 +28,11 @@ def test_approaches_at_geometry():
     # 12 cm away but between the object and the robot: in the side corridor
     assert approaches_at(p, [np.array([0.33, 0.0])], th) == (False, True)
     assert approaches_at(p, [np.array([0.47, 0.01])], th) == (False, False)
+    # in the corridor but low (a 2 cm tissue): the hand passes over it; a can there blocks
+    assert approaches_at(p, [np.array([0.33, 0.0, 0.02])], th) == (True, True)
+    assert approaches_at(p, [np.array([0.33, 0.0, 0.12])], th) == (False, True)
+    # low but right beside it: the wrapping fingers still meet it
+    assert approaches_at(p, [np.array([0.45, 0.08, 0.02])], th) == (False, True)
 
 
 def test_place_promises_a_graspable_object():
