@@ -51,7 +51,7 @@ CATALOG: dict[str, SimObject] = {
         Block(name="box", colour=YELLOW, extents_m=(0.06, 0.06, 0.08)),
         Mug(name="mug", colour=PURPLE),
         Ball(name="ball", colour=MAGENTA),
-        # A low wall: it blocks a side grasp (a hand at a can's mid-height) and leaves the top
+        # A low wall (7 cm): it blocks a side grasp (a hand at a can's mid-height) and leaves the top
         # free. At 16 cm, taller than the cans, it blocked every approach: no hand reaches over
         # a wall 1 cm in front of a can to grasp its top, whatever a 2D clearance test says.
         Block(

@@ -41,9 +41,14 @@ class ExpertPolicy:
     # grasp frame above the object's top (the squashed can: 4 cm tall, so 2.5 cm above its
     # centre); the fingers sweep 2-4 cm below it and wrap the top of anything taller
     top_grasp_heights_m = (0.004, -0.006, 0.014)
+    tall_m = 0.06  # taller than this, a top power grasp wraps the top instead
+    tall_grasp_heights_m = (-0.032, -0.025, -0.018)  # palm 0.4-1.8 cm above the top
     top_grasp_ahead_m = 0.01  # toward the fingertips (centred: the puck slips out, 0/3 seeds)
     pinch_heights_m = (0.006, 0.008, 0.011)  # pinch point above the object's bottom
-    max_rejections = 6  # IK solutions in collision before a candidate pose is given up
+    # IK solutions in collision before a candidate pose is given up: grasps have hundreds of
+    # candidates, a place or a handover a few dozen spots, each worth a longer search
+    max_rejections = {"grasp": 6}
+    max_rejections_default = 20
     max_checked = 40  # of those, checked by the motion (cheap checks first; path searches are budgeted)
 
     def __init__(self) -> None:
@@ -75,13 +80,16 @@ class ExpertPolicy:
             for rot in self._top_rotations(world, params.arm, pose, corners, pinch=True):
                 for h in self.pinch_heights_m:  # the lowest whose fingertips clear the table
                     yield frame, _pose(rot, np.r_[centre[:2], bottom_z + h])
-        else:  # top-down power grasp of a low, roughly round object: the hand's yaw is free
+        else:  # top-down power grasp of a roughly round object: the hand's yaw is free
             # The closing fingers sweep down 2-4 cm below the grasp frame and pull the object
-            # toward the thumb: the frame sits above the object and a little toward the fingers.
+            # toward the thumb. A low one slides: the frame sits above it, a little toward the
+            # fingers. A tall one would tip over: the hand comes down round its top, centred.
+            tall = top_z - bottom_z > self.tall_m
+            heights = self.tall_grasp_heights_m if tall else self.top_grasp_heights_m
+            ahead = 0.0 if tall else self.top_grasp_ahead_m
             for rot in self._top_rotations(world, params.arm, pose, corners, pinch=False):
-                for dz in self.top_grasp_heights_m:
-                    yield None, _pose(rot, np.r_[centre[:2], top_z + dz]
-                                      + rot[:, 0] * self.top_grasp_ahead_m)
+                for dz in heights:
+                    yield None, _pose(rot, np.r_[centre[:2], top_z + dz] + rot[:, 0] * ahead)
 
     @staticmethod
     def side_poses(world, arm: str, centre: np.ndarray, bottom_z: float, top_z: float):
@@ -186,6 +194,13 @@ class ExpertPolicy:
         seed = world.q_full()
         checked = 0
         accept = self._collision_free(skill, params, world)
+        rejections = self.max_rejections.get(skill.motion, self.max_rejections_default)
+        arm = world.profile.arms[params.arm]
+        ready = None
+        if arm.ready:  # the last ready waypoint: the arm up in front, a second IK seed
+            ready = seed.copy()
+            for j, v in zip(arm.joints, arm.ready[-1], strict=True):
+                ready[world.model.index(j)] = v
         for n, (frame, target) in enumerate(self._candidates(skill, params, world)):
             # Bounded search (counts, not seconds, so a seed still fixes the outcome): the full
             # check of a candidate (continuation IK, collision paths, maybe a path search) costs
@@ -198,7 +213,9 @@ class ExpertPolicy:
             ik = self.ik(world, params.arm, frame)
             # IK restarts until a solution is free of the body and the scene: the first one
             # found from the hanging arm often folds the elbow into the torso
-            res = ik.solve(target, seed, accept=accept, max_rejections=self.max_rejections)
+            res = ik.solve(target, seed, accept=accept, max_rejections=rejections)
+            if not res.converged and ready is not None:  # then from the arm raised, elbow out
+                res = ik.solve(target, ready, accept=accept, max_rejections=rejections)
             if not res.converged:
                 if accept.last and res.position_error_m < 0.002:  # reached, never clear
                     tried.append(f"no collision-free IK solution: {accept.last[0]}")
@@ -222,8 +239,10 @@ class ExpertPolicy:
         nothing but the object it is for (the motion's own check is still the judge)."""
         from skillgraph.sim.motion import _Checks, _with_posture
 
-        checks = _Checks(world, touch=(params.obj,))
-        preshape = skill.preshape if skill.motion == "grasp" else None
+        grasp = skill.motion == "grasp"
+        # a held object moves with the hand: its present pose is no obstacle to the key pose
+        checks = _Checks(world, touch=(params.obj,)) if grasp else _Checks(world, skip=(params.obj,))
+        preshape = skill.preshape if grasp else None
 
         def accept(q: np.ndarray) -> bool:
             if preshape:
