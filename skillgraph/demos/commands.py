@@ -103,6 +103,13 @@ def train_cmd(
     resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted run.")] = False,
     overwrite: Annotated[bool, typer.Option(
         "--overwrite", help="Replace an existing checkpoint.")] = False,
+    input: Annotated[str, typer.Option(
+        "--input", help="grounded: RGB + the box of the skill's object as the rule-based "
+        "planner grounds it (default); rgb: the paper's RGB-only model.")] = "grounded",
+    targets: Annotated[str, typer.Option(
+        "--targets", help="mirrored: the moving arm's joints, the other arm's episodes "
+        "mirrored into one arm (a mirror-symmetric robot); arms: every arm's joints, the "
+        "moving arm's fitted; auto (default): mirrored where the robot allows it.")] = "auto",
     as_json: JsonOpt = False,
 ) -> None:
     """Train a skill's RASNet-GMM checkpoint on collected demonstrations."""
@@ -113,7 +120,7 @@ def train_cmd(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         res, d = train_skill(skill, robot, data, out_dir, demos, epochs, resume, overwrite,
-                             progress=not as_json)
+                             progress=not as_json, input=input, targets=targets)
     for w in caught:
         err.print(f"[yellow]warning: {w.message}[/]", highlight=False)
     m = res.policy.meta.metrics
@@ -150,6 +157,10 @@ def eval_cmd(
     policy: Annotated[str, typer.Option(
         help="rasnet (the checkpoint) or expert (the scripted demonstrator, for reference).")
     ] = "rasnet",
+    search: Annotated[str, typer.Option(
+        "--search", help="yaw (default): when the check refuses a side grasp's proposal, turn "
+        "it about the predicted object axis in 15 deg steps; none: the proposal or nothing.")
+    ] = "yaw",
     as_json: JsonOpt = False,
 ) -> None:
     """Acc_s, Acc_t and Acc = Acc_s x Acc_t of a learned skill on unseen seeded scenes."""
@@ -167,12 +178,12 @@ def eval_cmd(
                 f"{'skipped' if t.skipped else 'ok' if t.executed else 'failed'}"))
 
         res = evaluate(skill, robot, trials, objs, gmm, checkpoint, first_seed, planner,
-                       policy, progress=tick)
+                       policy, progress=tick, search=search)
     if as_json:
         _print_json(res.to_dict())
         return
     who = ("scripted expert" if res.checkpoint is None
-           else f"rasnet ({res.gmm}) from {res.checkpoint}")
+           else f"rasnet ({res.gmm}, search {search}) from {res.checkpoint}")
     t = Table(title=f"{skill} on {res.robot}, {who}, seeds {res.seeds[0]}..{res.seeds[-1]}")
     for col in ("object", "Acc_s", "Acc_t", "Acc", "skipped", "most common failure"):
         t.add_column(col)

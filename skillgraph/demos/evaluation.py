@@ -182,7 +182,8 @@ def evaluate(skill: str, robot: str = "humanoid", trials: int = 20,
              objects: list[str] | None = None, gmm: str | None = None,
              checkpoint: str | Path | None = None, first_seed: int = EVAL_FIRST_SEED,
              planner: str = "rule_based", policy: str = "rasnet",
-             progress: Callable[[TrialResult], None] | None = None) -> EvalResult:
+             progress: Callable[[TrialResult], None] | None = None,
+             search: str = "yaw") -> EvalResult:
     """Evaluate ``skill``'s checkpoint on ``trials`` unseen seeds per object.
 
     Args:
@@ -198,6 +199,8 @@ def evaluate(skill: str, robot: str = "humanoid", trials: int = 20,
         policy: ``rasnet`` (the checkpoint) or ``expert`` (the scripted expert on the same
             seeds: the demonstrator's own Acc_t, a reference; no checkpoint is read).
         progress: called with each trial's result.
+        search: the ``rasnet`` policy's search when the check refuses a proposal
+            (:class:`~skillgraph.policy.sim_policy.RASNetSimPolicy`): ``yaw`` or ``none``.
 
     Raises:
         UnknownNameError: unknown skill, robot, planner, GMM mode or object.
@@ -229,7 +232,7 @@ def evaluate(skill: str, robot: str = "humanoid", trials: int = 20,
         path = Path(checkpoint) if checkpoint is not None else find_checkpoint(sk, profile.name)
         learned_policy = load_checkpoint(path, expect_skill=skill, expect_robot=profile.name)
         check_seeds(seeds, learned_policy.meta, path)
-        learned = RASNetSimPolicy({skill: learned_policy}, gmm_mode=gmm)
+        learned = RASNetSimPolicy({skill: learned_policy}, gmm_mode=gmm, search=search)
         route = _Route(skill, learned, ExpertPolicy())
         mode = gmm or learned_policy.meta.model.gmm.mode
     plan_with = planners.get(planner)()

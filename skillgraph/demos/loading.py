@@ -3,8 +3,10 @@
 The target of an episode is the key configuration of every arm the dataset's demonstrations
 use (arms in name order, each in the profile's joint order): an episode done with the right arm
 gives the right arm's key pose and the left arm's joints as they were. So one checkpoint covers
-objects on both sides of the table; the network tells from the frame which arm moves, and the
-policy adapter takes the joints of the arm the skill runs on.
+objects on both sides of the table. The dataset's ``mask`` marks the moving arm's joints as the
+demonstrated values: training fits those (``TrainConfig.masked_loss``), since the arm is the
+planner's choice, known before the policy runs, and the other arm's joints are simply where they
+are; the policy adapter takes the joints of the arm the skill runs on.
 """
 
 from __future__ import annotations
@@ -77,11 +79,13 @@ def load_demos(root: str | Path, skill: str | None = None, robot: str | None = N
     episodes = [f.episode for f in files]
     joints = target_joints(episodes)
     targets = np.empty((len(files), len(joints)))
+    mask = np.zeros(targets.shape, bool)
     for i, e in enumerate(episodes):
+        mask[i] = [j in e.key_pose.joint_names for j in joints]
         missing = [j for j in joints if j not in e.key_config]
         if missing:
             raise DatasetError(f"{root}: episode seed {e.seed} lacks joint {missing[0]!r}")
         targets[i] = [e.key_config[j] for j in joints]
     ds = DemoDataset(np.stack([f.frame for f in files]), targets,
-                     ids=tuple(r.episode for r in kept))
+                     ids=tuple(r.episode for r in kept), mask=mask)
     return Demos(ds, joints, [r.seed for r in kept], episodes, m, root)

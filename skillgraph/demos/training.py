@@ -12,7 +12,42 @@ from __future__ import annotations
 from pathlib import Path
 
 from skillgraph.demos.loading import Demos, load_demos
-from skillgraph.errors import CheckpointError
+from skillgraph.errors import CheckpointError, UnknownNameError
+
+#: ``skillgraph train``'s model and training settings when none are given, by ``input``:
+#:
+#: * ``grounded`` (the default): the input has a target channel, the box of the skill's object
+#:   as the rule-based planner grounds it; the head reads softargmax keypoints, the target's
+#:   centroid and spread (``head_target="centroid"``), standardised (``head_norm``), with
+#:   dropout 0.7 on the keypoints only, and learns at 10x the body's lr. On the humanoid's
+#:   side_grasp demos (40 episodes, 32 for training) its validation RMSE on the moving arm is
+#:   0.142 / 0.095 / 0.085 rad on three seeded splits, where the paper's RGB-only model gives
+#:   0.55 / 0.45 / 0.45 (0.24 / 0.20 / 0.18 with the masked loss) and ridge regression on the
+#:   target's centroid 0.136 / 0.094 / 0.067 (all with ``--targets arms``; the default
+#:   mirrored targets: 0.127 on the first split). Its checkpoint refines with ``gmm.mode``
+#:   ``none``: the paper's ``snap`` grasped 3 of 16 held-out Fanta scenes where a_in grasped
+#:   13; see ``skillgraph/policy/README.md``.
+#: * ``rgb``: the paper's RGB-only RASNet (``RASNetConfig()`` defaults).
+INPUT_PRESETS: dict[str, tuple[dict, dict]] = {
+    "grounded": ({"target_channel": "box", "head_pool": "softargmax", "head_target": "centroid",
+                  "head_norm": True, "head_dropout": 0.7, "gmm": {"mode": "none"}},
+                 {"head_lr_scale": 10.0}),
+    "rgb": ({}, {}),
+}
+
+
+#: ``skillgraph train --targets``: see :func:`train_skill`.
+TARGET_FORMS = ("auto", "mirrored", "arms")
+
+
+def preset(input: str = "grounded"):
+    """``(RASNetConfig, TrainConfig)`` of the ``input`` preset (see :data:`INPUT_PRESETS`)."""
+    from skillgraph.policy import RASNetConfig, TrainConfig
+
+    if input not in INPUT_PRESETS:
+        raise UnknownNameError("input preset", input, tuple(INPUT_PRESETS))
+    model, training = INPUT_PRESETS[input]
+    return RASNetConfig(**model), TrainConfig(**training)
 
 
 def default_out(skill, robot: str) -> Path:
@@ -36,10 +71,31 @@ def _check_out(out: Path, overwrite: bool) -> None:
         raise CheckpointError(f"a checkpoint exists at {out}; pass --overwrite to replace it")
 
 
+def with_regions(d: Demos, kind: str, grounding=None) -> Demos:
+    """``d`` with the target channel's regions: each episode's object grounded in its frame.
+
+    Raises:
+        DatasetError: the grounding found the object in no percept of some frame.
+
+    """
+    import dataclasses
+
+    from skillgraph.policy.errors import DatasetError
+    from skillgraph.policy.grounding import GroundingError, dataset_regions
+
+    try:
+        regions = dataset_regions(d.dataset.frames, [e.object for e in d.episodes], kind,
+                                  grounding)
+    except GroundingError as e:
+        raise DatasetError(f"{d.root}: {e}") from None
+    return d._replace(dataset=dataclasses.replace(d.dataset, regions=regions))
+
+
 def train_skill(skill: str, robot: str = "humanoid", data_dir: str | Path | None = None,
                 out_dir: str | Path | None = None, demos: int | None = None,
                 epochs: int = 300, resume: bool = False, overwrite: bool = False,
-                config=None, train_config=None, progress: bool = True):
+                config=None, train_config=None, progress: bool = True,
+                input: str = "grounded", targets: str = "auto"):
     """Train ``skill``'s checkpoint for ``robot`` on collected demonstrations.
 
     Args:
@@ -51,35 +107,56 @@ def train_skill(skill: str, robot: str = "humanoid", data_dir: str | Path | None
         epochs: the schedule's length (early stopping may end sooner).
         resume: continue an interrupted run from ``<out_dir>.state``; otherwise start over.
         overwrite: replace an existing checkpoint at ``out_dir``.
-        config: a :class:`~skillgraph.policy.RASNetConfig` (its ``output_dim`` is set here).
-        train_config: a :class:`~skillgraph.policy.TrainConfig` (its ``epochs`` is set here).
+        config: a :class:`~skillgraph.policy.RASNetConfig` (its ``output_dim`` is set here);
+            default: the ``input`` preset's.
+        train_config: a :class:`~skillgraph.policy.TrainConfig` (its ``epochs`` is set here);
+            default: the ``input`` preset's.
         progress: show rich progress bars.
+        input: the preset (:data:`INPUT_PRESETS`) used where ``config`` or ``train_config``
+            is not given: ``grounded`` or ``rgb``.
+        targets: ``mirrored``: the moving arm's joints only, the other arm's episodes
+            mirrored into the canonical arm (``skillgraph.demos.mirroring``; refused on a robot
+            that is not mirror symmetric); ``arms``: every arm's joints, the moving arm's
+            masked in (``load_demos``); ``auto`` (default): ``mirrored`` where the robot is
+            mirror symmetric, else ``arms``.
 
     Returns:
         ``(TrainResult, Demos)``.
 
     Raises:
-        UnknownNameError: unknown skill or robot.
-        DatasetError: no dataset, one of another skill or robot, or too few episodes.
+        UnknownNameError: unknown skill, robot or preset.
+        DatasetError: no dataset, one of another skill or robot, too few episodes, or (with
+            a target channel) a frame in which the grounding does not find the object.
         CheckpointError: ``out_dir`` holds something that must not be replaced.
 
     """
     from skillgraph.demos.collecting import default_dir
+    from skillgraph.demos.mirroring import check_mirror_symmetry, mirror_demos
     from skillgraph.policy import RASNetConfig, TrainConfig, train
     from skillgraph.registry import load_robot, skills
 
+    model_preset, train_preset = preset(input)
     sk = skills.get(skill)
     profile = load_robot(robot)
     data = Path(data_dir) if data_dir is not None else default_dir(skill, profile.name)
     out = Path(out_dir) if out_dir is not None else default_out(sk, profile.name)
     _check_out(out, overwrite)
     d: Demos = load_demos(data, skill=skill, robot=profile.name, limit=demos)
-    cfg = (config or RASNetConfig()).model_copy(update={"output_dim": len(d.joint_names)})
+    cfg = (config or model_preset).model_copy(update={"output_dim": len(d.joint_names)})
     cfg = RASNetConfig.model_validate(cfg.model_dump())
-    tcfg = (train_config or TrainConfig()).model_copy(update={"epochs": epochs})
+    tcfg = (train_config or train_preset).model_copy(update={"epochs": epochs})
     tcfg = TrainConfig.model_validate(tcfg.model_dump())
+    if targets not in TARGET_FORMS:
+        raise UnknownNameError("target form", targets, TARGET_FORMS)
+    if cfg.target_channel != "none":
+        d = with_regions(d, cfg.target_channel, tcfg.grounding)
+    mirrored: dict = {}
+    if targets == "mirrored" or (targets == "auto" and check_mirror_symmetry(profile) is None):
+        d, mirrored = mirror_demos(d, profile)
+        cfg = RASNetConfig.model_validate({**cfg.model_dump(), "output_dim": len(d.joint_names)})
     result = train(d.dataset, cfg, out, robot=profile.name, skill=skill,
                    joint_names=d.joint_names, train_config=tcfg, resume=resume,
                    progress=progress,
-                   provenance={"source": str(data.resolve()), "seeds": d.seeds})
+                   provenance={"source": str(data.resolve()), "seeds": d.seeds},
+                   mirrored_arms=mirrored)
     return result, d

@@ -14,6 +14,7 @@ from skillgraph.policy.gmm import ActionGMM, Refinement
 from skillgraph.policy.metadata import (
     CheckpointMeta,
     DatasetInfo,
+    GroundingConfig,
     InputContract,
     TargetNormalisation,
 )
@@ -25,7 +26,7 @@ from skillgraph.policy.wkv import wkv_loop, wkv_scan
 
 __all__ = [
     "ActionGMM", "AdaptiveSpikeNeuron", "AugmentConfig", "CheckpointMeta", "DatasetError",
-    "DatasetInfo",
+    "DatasetInfo", "GroundingConfig",
     "DemoDataset", "EpochRecord", "GMMConfig", "InputContract", "OutOfDistributionError",
     "PolicyInputError", "Prediction", "RASNet", "RASNetConfig", "RASNetPolicy", "Refinement",
     "SpikeResult", "StageFeatures", "TargetNormalisation", "TrainConfig", "TrainResult",

@@ -71,6 +71,16 @@ class RASNetConfig(BaseModel):
     image_width: int = Field(128, ge=32)
     image_height: int = Field(96, ge=32)
 
+    # --- extra input channels (see README "Input channels")
+    target_channel: Literal["none", "box", "mask"] = Field(
+        "none", description="a 4th input channel marking the skill's target object, from the "
+        "grounding (InputContract.grounding): its filled box or its mask, at the input size. "
+        "It says which object to act on when several are visible, and hands the network the "
+        "object's location, which 30-odd demonstrations cannot teach it to find")
+    coord_channels: bool = Field(
+        False, description="CoordConv: two constant channels (x and y in [-1, 1]) appended to "
+        "the input inside the network, so the stem's convolutions see where they are")
+
     # --- widths: channels[0] is the stem (F0); channels[s] the output of stage s (F_s)
     channels: tuple[int, int, int, int] = (16, 32, 64, 96)
     blocks_per_stage: int = Field(2, ge=1, description="RASNet blocks per stage; the paper: 2")
@@ -122,9 +132,28 @@ class RASNetConfig(BaseModel):
     # --- fusion and head (eq:ain)
     use_fusion: bool = Field(True, description="False: the head sees F3 alone")
     head_channels: int = Field(16, ge=1, description="output channels of the head's 3x3 conv")
-    head_pool: Literal["flatten", "mean"] = Field(
+    head_pool: Literal["flatten", "mean", "softargmax"] = Field(
         "flatten", description="flatten keeps where things are in the image (the joint target "
-        "depends on it); mean pools it away")
+        "depends on it) with one weight per position; mean pools it away; softargmax reads "
+        "each head channel as a keypoint (softmax over positions, expected x and y), so the "
+        "linear layer sees coordinates")
+    head_target: Literal["none", "map", "centroid"] = Field(
+        "none", description="with a target channel, a skip from it to the head past the "
+        "stages (whose global mixing spreads it over the map): map: the channel, area-resized "
+        "to F_f's size, beside F_f; centroid: the target's mean and spread of x and y in "
+        "[-1, 1], measured on the input-resolution channel (sub-pixel), beside the pooled "
+        "features, so the linear layer can read the position of the object directly")
+    centroid_degree: int = Field(
+        1, ge=1, le=3, description="with head_target centroid: also give the linear layer the "
+        "monomials of the target's mean x and y up to this degree (2: x^2, xy, y^2). The joints "
+        "are a smooth but not a linear function of where the object is in the image; measured "
+        "on the side_grasp demos, a ridge fit of degree 1 in the grounded box's centroid puts "
+        "the hand 1.8 cm (median) off the demonstrated key pose, degree 2 1.0 cm")
+    head_norm: bool = Field(
+        False, description="standardise the linear layer's inputs (BatchNorm1d without "
+        "affine parameters): keypoint coordinates and the target centroid vary by a few "
+        "tenths, so without it the readout needs large weights, which Adam grows by ~lr a "
+        "step, far slower than the body memorises 30-odd frames")
     head_dropout: float = Field(0.0, ge=0, lt=1)
     output_dim: int = Field(6, ge=1, description="number of arm joints (radians)")
 
@@ -154,6 +183,17 @@ class RASNetConfig(BaseModel):
                 raise ValueError(f"patch_size={self.patch_size} gives {p}-pixel tokens at stage "
                                  f"{s + 1} ({h}x{w}), which do not tile it")
         return self
+
+    @model_validator(mode="after")
+    def _head_target(self) -> RASNetConfig:
+        if self.head_target != "none" and self.target_channel == "none":
+            raise ValueError("head_target needs a target channel (target_channel box or mask)")
+        return self
+
+    @property
+    def input_channels(self) -> int:
+        """Channels the network's forward takes: RGB, plus the target channel if any."""
+        return 3 + (self.target_channel != "none")
 
     def stage_size(self, stage: int) -> tuple[int, int]:
         """(height, width) in pixels of the features the blocks of ``stage`` (0-based) see."""

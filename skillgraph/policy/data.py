@@ -1,7 +1,15 @@
 """Demonstration datasets for the policy: frames, joint targets, the input contract's resize.
 
 A dataset is N head-camera frames taken just before the skill starts, (N, H, W, 3) uint8 RGB,
-and the demonstrated key-pose joint configuration of each, (N, D) radians.
+and the demonstrated key-pose joint configuration of each, (N, D) radians. Optionally:
+
+* ``mask`` (N, D) bool: which target values the demonstration actually set. A two-arm dataset's
+  target holds both arms, but only the moving arm's joints are demonstrated; the other arm's are
+  "as it was" and are known, not predicted, at inference (``RASNetPolicy.predict(known=...)``).
+  Training (``TrainConfig.masked_loss``) fits and normalises only the set values.
+* ``regions`` (N, H, W) float in [0, 1]: where the skill's target object is in each frame (the
+  grounding's box or mask at the frame's resolution), for a policy whose input contract has a
+  target channel (``RASNetConfig.target_channel``).
 """
 
 from __future__ import annotations
@@ -25,12 +33,16 @@ class DemoDataset:
         frames: (N, H, W, 3) uint8, RGB, any resolution (resized to the input contract).
         targets: (N, D) float, radians.
         ids: Optional per-sample names (episode ids), length N.
+        mask: Optional (N, D) bool, True where the target value was demonstrated (default: all).
+        regions: Optional (N, H, W) float32 in [0, 1], the target object's region per frame.
 
     """
 
     frames: np.ndarray
     targets: np.ndarray
     ids: tuple[str, ...] | None = None
+    mask: np.ndarray | None = None
+    regions: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         f, t = self.frames, self.targets
@@ -46,6 +58,21 @@ class DemoDataset:
             object.__setattr__(self, "ids", tuple(str(i) for i in self.ids))
             if len(self.ids) != f.shape[0]:
                 raise PolicyInputError("dataset ids", f"{f.shape[0]} ids", f"{len(self.ids)}")
+        if self.mask is not None:
+            m = self.mask
+            if not (isinstance(m, np.ndarray) and m.shape == t.shape):
+                raise PolicyInputError("dataset mask", f"a {t.shape} bool array", _describe(m))
+            m = m.astype(bool)
+            if not m.any(axis=1).all():
+                raise PolicyInputError("dataset mask", "at least one demonstrated value per "
+                                       "sample", f"none in sample {int(np.argmin(m.any(1)))}")
+            object.__setattr__(self, "mask", m)
+        if self.regions is not None:
+            r = self.regions
+            if not (isinstance(r, np.ndarray) and r.shape == f.shape[:3]):
+                raise PolicyInputError("dataset regions", f"a {f.shape[:3]} array in [0, 1]",
+                                       _describe(r))
+            object.__setattr__(self, "regions", np.clip(r.astype(np.float32), 0.0, 1.0))
 
     def __len__(self) -> int:
         return self.frames.shape[0]
@@ -53,6 +80,11 @@ class DemoDataset:
     @property
     def dim(self) -> int:
         return self.targets.shape[1]
+
+    @property
+    def target_mask(self) -> np.ndarray:
+        """(N, D) bool: the mask, or all True when there is none."""
+        return self.mask if self.mask is not None else np.ones(self.targets.shape, bool)
 
 
 def _describe(a: object) -> str:
@@ -93,6 +125,43 @@ def resize_frames(frames: np.ndarray, width: int, height: int) -> np.ndarray:
     return out
 
 
+def resize_regions(regions: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Resize (N, H, W) float region maps to (N, height, width) float32 in [0, 1].
+
+    INTER_AREA when shrinking, so a region smaller than a pixel of the contract still shows
+    as a fraction (a soft occupancy); INTER_LINEAR when enlarging.
+    """
+    n, h, w = regions.shape
+    r = np.ascontiguousarray(regions, dtype=np.float32)
+    if (h, w) == (height, width):
+        return r
+    interp = cv2.INTER_AREA if (h >= height and w >= width) else cv2.INTER_LINEAR
+    out = np.empty((n, height, width), dtype=np.float32)
+    for i in range(n):
+        out[i] = cv2.resize(r[i], (width, height), interpolation=interp)
+    return np.clip(out, 0.0, 1.0)
+
+
+def region_map(box=None, mask=None, kind: str = "mask", shape: tuple[int, int] | None = None
+               ) -> np.ndarray:
+    """Rasterise a target's box and/or mask, at the frame's (H, W), into a float32 map.
+
+    ``kind="box"`` fills the box (x1, y1, x2, y2, exclusive end); ``kind="mask"`` uses the
+    mask, or the filled box when there is no mask.
+    """
+    if kind == "mask" and mask is not None:
+        m = np.asarray(mask)
+        if m.ndim != 2 or (shape is not None and m.shape != tuple(shape)):
+            raise PolicyInputError("target mask", f"an {shape} array", _describe(m))
+        return m.astype(np.float32)
+    if box is None or shape is None:
+        raise PolicyInputError("target", "a box (and the frame's shape) or a mask", "neither")
+    out = np.zeros(shape, np.float32)
+    x1, y1, x2, y2 = (int(round(v)) for v in box)
+    out[max(0, y1):max(0, y2), max(0, x1):max(0, x2)] = 1.0
+    return out
+
+
 def frames_to_tensor(frames: np.ndarray) -> Tensor:
     """(N, H, W, 3) uint8 -> (N, 3, H, W) float32 in [0, 1]."""
     return torch.from_numpy(np.ascontiguousarray(frames)).permute(0, 3, 1, 2).float() / 255.0
@@ -113,4 +182,8 @@ def dataset_hash(dataset: DemoDataset) -> str:
     h.update(np.ascontiguousarray(dataset.targets, dtype=np.float64).tobytes())
     if dataset.ids is not None:
         h.update("\0".join(dataset.ids).encode())
+    if dataset.mask is not None and not dataset.mask.all():  # an all-True mask is no mask
+        h.update(b"mask" + np.packbits(dataset.mask).tobytes())
+    if dataset.regions is not None:
+        h.update(b"regions" + np.ascontiguousarray(dataset.regions, dtype=np.float32).tobytes())
     return "sha256:" + h.hexdigest()

@@ -37,8 +37,28 @@ def utc_now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
+class GroundingConfig(BaseModel):
+    """How the target channel's region is found in a frame (``skillgraph.policy.grounding``).
+
+    The registered planner ``planner`` is asked ``instruction`` (``{obj}`` is replaced by the
+    skill's object) on the frame, and its percept of the object (the box and mask it grounded
+    and segmented) is the region. Training on demonstrations and the ``rasnet`` sim policy use
+    the same call, so the channel means the same thing in both.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    planner: str = Field("rule_based", min_length=1, description="a registered planner")
+    instruction: str = Field("pick up the {obj}", description="what the planner is asked")
+
+
 class InputContract(BaseModel):
-    """What the network expects to be fed; ``predict`` converts any RGB frame to it."""
+    """What the network expects to be fed; ``predict`` converts any RGB frame to it.
+
+    ``target`` (``none``, ``box`` or ``mask``) adds a channel marking the skill's target object:
+    ``predict`` then needs the object's box or mask in the frame (``target=``), which the sim
+    policy gets from ``grounding``.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -49,6 +69,14 @@ class InputContract(BaseModel):
     resize: Literal["opencv-area-or-linear"] = "opencv-area-or-linear"
     mean: tuple[float, float, float] = IMAGENET_MEAN   # of [0, 1] intensities, per channel
     std: tuple[float, float, float] = IMAGENET_STD
+    target: Literal["none", "box", "mask"] = "none"
+    grounding: GroundingConfig | None = None
+
+    @model_validator(mode="after")
+    def _grounded(self) -> InputContract:
+        if self.target != "none" and self.grounding is None:
+            raise ValueError(f"a {self.target!r} target channel needs a grounding")
+        return self
 
 
 class TargetNormalisation(BaseModel):
@@ -98,6 +126,11 @@ class CheckpointMeta(BaseModel):
     skill: str = Field(min_length=1)
     joint_names: list[str]
     units: Literal["rad"] = "rad"
+    mirrored_arms: dict[str, list[str]] = Field(
+        default_factory=dict, description="arms the checkpoint also serves through the "
+        "robot's left-right mirror symmetry: arm -> its joints, one per ``joint_names`` entry. "
+        "For such an arm the frame and the target region are flipped left-right before the "
+        "network sees them, and the prediction is that arm's joints (``predict(mirror=True)``)")
     # --- how to run it
     input: InputContract
     model: RASNetConfig
@@ -118,6 +151,13 @@ class CheckpointMeta(BaseModel):
                                                      self.model.image_height):
             raise ValueError(f"input is {self.input.width}x{self.input.height} but the model "
                              f"expects {self.model.image_width}x{self.model.image_height}")
+        for arm, joints in self.mirrored_arms.items():
+            if len(joints) != len(self.joint_names):
+                raise ValueError(f"mirrored_arms[{arm!r}] has {len(joints)} joints, "
+                                 f"joint_names {len(self.joint_names)}")
+        if self.input.target != self.model.target_channel:
+            raise ValueError(f"input.target is {self.input.target!r} but the model's "
+                             f"target_channel is {self.model.target_channel!r}")
         if self.format_version > FORMAT_VERSION:
             raise ValueError(f"format_version {self.format_version} is newer than this "
                              f"skillgraph reads ({FORMAT_VERSION})")

@@ -120,20 +120,56 @@ class MultiScaleFusion(nn.Module):
 
 
 class ActionHead(nn.Module):
-    """eq:ain: a_in = Linear(C3x3(F_f)); ``flatten`` keeps the map's layout, ``mean`` pools it."""
+    """eq:ain: a_in = Linear(pool(C3x3(F_f))).
 
-    def __init__(self, in_channels: int, size: tuple[int, int], config: RASNetConfig):
+    ``pool`` (``RASNetConfig.head_pool``): ``flatten`` keeps the map's layout (one weight per
+    position and channel), ``mean`` pools it away, ``softargmax`` turns each of the conv's
+    channels into a keypoint: a softmax over the positions (learned temperature) and the
+    expected (x, y) in [-1, 1] (a spatial soft-argmax, as in deep visuomotor policies). The
+    linear layer then maps 2 x head_channels coordinates to the joints: where the object is,
+    read the same way at every position, so it generalises to positions no demonstration had.
+    """
+
+    def __init__(self, in_channels: int, size: tuple[int, int], config: RASNetConfig,
+                 extra_features: int = 0):
         super().__init__()
         self.conv = nn.Conv2d(in_channels, config.head_channels, 3, padding=1)
         self.pool = config.head_pool
-        features = config.head_channels * (size[0] * size[1] if self.pool == "flatten" else 1)
+        k = config.head_channels
+        features = {"flatten": k * size[0] * size[1], "mean": k, "softargmax": 2 * k}[self.pool]
+        if self.pool == "softargmax":
+            h, w = size
+            ys = torch.linspace(-1.0, 1.0, h)[:, None].expand(h, w).reshape(-1)
+            xs = torch.linspace(-1.0, 1.0, w)[None, :].expand(h, w).reshape(-1)
+            self.register_buffer("grid", torch.stack([xs, ys], dim=1).contiguous(),
+                                 persistent=False)                                # (HW, 2)
+            self.log_temperature = nn.Parameter(torch.zeros(()))
+        self.features = features
+        self.norm = (nn.BatchNorm1d(features + extra_features, affine=False)
+                     if config.head_norm else None)
         self.dropout = nn.Dropout(config.head_dropout)
-        self.linear = nn.Linear(features, config.output_dim)
+        self.linear = nn.Linear(features + extra_features, config.output_dim)
 
-    def forward(self, f: Tensor) -> Tensor:
+    def forward(self, f: Tensor, extra: Tensor | None = None) -> Tensor:
+        """Map F_f (B, C, h, w) to a_in (B, output_dim).
+
+        ``extra`` (B, E): features given to the linear layer as they are (not dropped out).
+        """
         z = self.conv(f)
-        z = z.flatten(1) if self.pool == "flatten" else z.mean(dim=(2, 3))
-        return self.linear(self.dropout(z))
+        if self.pool == "flatten":
+            z = z.flatten(1)
+        elif self.pool == "mean":
+            z = z.mean(dim=(2, 3))
+        else:
+            attn = torch.softmax(z.flatten(2) * torch.exp(-self.log_temperature), dim=-1)
+            z = (attn @ self.grid).flatten(1)                   # (B, K, 2) -> (B, 2K)
+        z = z if extra is None else torch.cat([z, extra], dim=1)
+        if self.norm is not None:   # standardise first: dropout must not skew the statistics
+            z = self.norm(z)
+        k = self.features           # dropout on the pooled features only, never on extra
+        z = torch.cat([self.dropout(z[:, :k]), z[:, k:]], dim=1) if extra is not None \
+            else self.dropout(z)
+        return self.linear(z)
 
 
 class StageFeatures(NamedTuple):
@@ -146,12 +182,24 @@ class StageFeatures(NamedTuple):
 
 
 class RASNet(nn.Module):
-    """The network; ``forward`` maps (B, 3, H, W) normalised images to (B, output_dim)."""
+    """The network; ``forward`` maps (B, C, H, W) normalised inputs to (B, output_dim).
+
+    C is ``config.input_channels``: the RGB image, plus the target channel when
+    ``config.target_channel`` is not ``none``. CoordConv channels, if on, are added inside.
+    """
 
     def __init__(self, config: RASNetConfig):
         super().__init__()
         self.config = config
-        self.stem = Stem(config.channels[0])
+        self.stem = Stem(config.channels[0], config.input_channels + 2 * config.coord_channels)
+        if config.coord_channels:
+            h, w = config.image_height, config.image_width
+            ys = torch.linspace(-1.0, 1.0, h)[:, None].expand(h, w)
+            xs = torch.linspace(-1.0, 1.0, w)[None, :].expand(h, w)
+            self.register_buffer("coords", torch.stack([xs, ys])[None].contiguous(),
+                                 persistent=False)                         # (1, 2, H, W)
+        else:
+            self.coords = None
         self.stages = nn.ModuleList(RASNetStage(config, s) for s in range(NUM_STAGES))
         if config.use_fusion:
             self.fusion = MultiScaleFusion(config.channels)
@@ -160,28 +208,87 @@ class RASNet(nn.Module):
             self.fusion = None
             head_size = config.stage_size(NUM_STAGES - 1)
             head_size = (head_size[0] // 2, head_size[1] // 2)   # F_3's size
-        self.head = ActionHead(config.channels[3], head_size, config)
+        self.head_size = head_size
+        self.head = ActionHead(config.channels[3] + (config.head_target == "map"), head_size,
+                               config, extra_features=(4 + _n_monomials(config.centroid_degree))
+                               * (config.head_target == "centroid"))
+        if config.head_target == "centroid":
+            h, w = config.image_height, config.image_width
+            ys = torch.linspace(-1.0, 1.0, h)[:, None].expand(h, w).reshape(-1)
+            xs = torch.linspace(-1.0, 1.0, w)[None, :].expand(h, w).reshape(-1)
+            self.register_buffer("input_grid", torch.stack([xs, ys], dim=1).contiguous(),
+                                 persistent=False)                              # (HW, 2)
 
     def forward_features(self, x: Tensor) -> StageFeatures:
-        """Image (B, 3, H, W) -> F_0..F_3."""
+        """Input (B, config.input_channels, H, W) -> F_0..F_3."""
+        c = self.config.input_channels
+        if x.ndim != 4 or x.shape[1] != c:
+            raise ValueError(f"RASNet takes (B, {c}, H, W) input (RGB"
+                             + (f" + the {self.config.target_channel} target channel"
+                                if c > 3 else "") + f"); got {tuple(x.shape)}")
+        if self.coords is not None:
+            x = torch.cat([x, self.coords.expand(x.shape[0], -1, -1, -1)], dim=1)
         f0 = self.stem(x)
         f1 = self.stages[0](f0)
         f2 = self.stages[1](f1)
         f3 = self.stages[2](f2)
         return StageFeatures(f0, f1, f2, f3)
 
-    def forward_head(self, feats: StageFeatures) -> Tensor:
-        """F_1..F_3 -> a_in (B, output_dim)."""
+    def forward_head(self, feats: StageFeatures, target: Tensor | None = None) -> Tensor:
+        """F_1..F_3 (and, with ``head_target``, the input's target channel) -> a_in."""
         fused = self.fusion(feats.f1, feats.f2, feats.f3) if self.fusion is not None else feats.f3
-        return self.head(fused)
+        mode, extra = self.config.head_target, None
+        if mode != "none" and target is None:
+            raise ValueError("head_target: forward_head needs the input's target channel")
+        if mode == "map":   # area-resize: the fraction of each head cell the target covers
+            fused = torch.cat([fused, F.adaptive_avg_pool2d(target, self.head_size)], dim=1)
+        elif mode == "centroid":
+            extra = target_moments(target, self.input_grid)
+            if self.config.centroid_degree > 1:
+                extra = torch.cat([extra, centroid_monomials(extra[:, :2],
+                                                             self.config.centroid_degree)], 1)
+        return self.head(fused, extra)
 
     def forward(self, x: Tensor) -> Tensor:
-        return self.forward_head(self.forward_features(x))
+        target = x[:, 3:4] if self.config.head_target != "none" else None
+        return self.forward_head(self.forward_features(x), target)
 
 
-def rasnet_loss(a_in: Tensor, a_ground: Tensor) -> Tensor:
-    """eq:loss: the mean squared error between predicted and demonstrated joint targets."""
-    return F.mse_loss(a_in, a_ground)
+def _n_monomials(degree: int) -> int:
+    """Monomials of x and y of degree 2..``degree``: 3 of degree 2, 4 of degree 3."""
+    return sum(d + 1 for d in range(2, degree + 1))
+
+
+def centroid_monomials(xy: Tensor, degree: int) -> Tensor:
+    """(B, 2) centroid -> (B, n) its monomials x^a y^b with 2 <= a + b <= ``degree``."""
+    x, y = xy[:, 0], xy[:, 1]
+    terms = [x ** (d - b) * y ** b for d in range(2, degree + 1) for b in range(d + 1)]
+    return torch.stack(terms, dim=1) if terms else xy[:, :0]
+
+
+def target_moments(target: Tensor, grid: Tensor) -> Tensor:
+    """(B, 1, H, W) region in [0, 1] -> (B, 4): mean x, mean y, std x, std y in [-1, 1] units.
+
+    An empty region gives the centre and zero spread.
+    """
+    w = target.flatten(1)                                        # (B, HW)
+    mass = w.sum(dim=1, keepdim=True)
+    p = w / mass.clamp_min(1e-6)
+    mean = p @ grid                                              # (B, 2)
+    var = (p @ grid.square() - mean.square()).clamp_min(0.0)
+    return torch.cat([mean, var.sqrt()], dim=1)
+
+
+def rasnet_loss(a_in: Tensor, a_ground: Tensor, mask: Tensor | None = None) -> Tensor:
+    """eq:loss: the mean squared error between predicted and demonstrated joint targets.
+
+    With ``mask`` (same shape, bool), the mean runs over the demonstrated values only (a
+    two-arm target's moving arm); without it, over every value, as in the paper.
+    """
+    if mask is None:
+        return F.mse_loss(a_in, a_ground)
+    m = mask.to(a_in.dtype)
+    return ((a_in - a_ground).square() * m).sum() / m.sum().clamp_min(1.0)
 
 
 def count_parameters(model: nn.Module) -> int:

@@ -13,8 +13,11 @@ from skillgraph.policy.data import (
     check_frames,
     frames_to_tensor,
     normalise,
+    region_map,
     resize_frames,
+    resize_regions,
 )
+from skillgraph.policy.errors import PolicyInputError
 from skillgraph.policy.gmm import ActionGMM
 from skillgraph.policy.metadata import CheckpointMeta, InputContract
 from skillgraph.policy.modeling_rasnet import RASNet
@@ -72,35 +75,127 @@ class RASNetPolicy:
     def robot(self) -> str:
         return self.meta.robot
 
-    def preprocess(self, frames: np.ndarray) -> torch.Tensor:
-        """(N, H, W, 3) uint8 RGB at any size -> (N, 3, h, w) normalised network input."""
-        c = self.contract
-        x = frames_to_tensor(resize_frames(frames, c.width, c.height))
-        return normalise(x, c.mean, c.std)
+    @property
+    def needs_target(self) -> bool:
+        """Whether the input contract has a target channel (``predict`` then needs ``target``)."""
+        return self.contract.target != "none"
 
-    def predict_a_in(self, frames: np.ndarray) -> np.ndarray:
+    def preprocess(self, frames: np.ndarray, regions: np.ndarray | None = None) -> torch.Tensor:
+        """(N, H, W, 3) uint8 RGB at any size -> (N, C, h, w) network input.
+
+        ``regions`` (N, H, W) in [0, 1], the target object's region per frame at the frames'
+        resolution, is required when the contract has a target channel, and refused otherwise.
+        """
+        c = self.contract
+        x = normalise(frames_to_tensor(resize_frames(frames, c.width, c.height)), c.mean, c.std)
+        if not self.needs_target:
+            if regions is not None:
+                raise PolicyInputError("target", "none (this checkpoint has no target channel)",
+                                       "a target region")
+            return x
+        if regions is None:
+            raise PolicyInputError("target", f"the target object's {c.target} (this "
+                                   "checkpoint's input has a target channel)", "none")
+        regions = np.asarray(regions, dtype=np.float32)
+        if regions.shape != frames.shape[:3]:
+            raise PolicyInputError("target regions", f"shape {frames.shape[:3]}",
+                                   f"shape {regions.shape}")
+        r = torch.from_numpy(resize_regions(regions, c.width, c.height))[:, None]
+        return torch.cat([x, r], dim=1)
+
+    def region(self, rgb: np.ndarray, target) -> np.ndarray:
+        """Return the (H, W) region map of ``target`` for ``rgb``, as the contract's channel needs.
+
+        ``target``: an (H, W) mask or region map, a box (x1, y1, x2, y2), or anything with
+        ``box`` and ``mask`` attributes (a planner's ``Percept``).
+        """
+        kind = self.contract.target
+        if hasattr(target, "box"):
+            return region_map(target.box, getattr(target, "mask", None), kind, rgb.shape[:2])
+        t = np.asarray(target)
+        if t.ndim == 2:
+            if t.shape != rgb.shape[:2]:
+                raise PolicyInputError("target mask", f"shape {rgb.shape[:2]}", f"{t.shape}")
+            if kind == "box":   # the box of the given mask, so the channel means one thing
+                ys, xs = np.nonzero(t > 0.5)
+                if not len(xs):
+                    raise PolicyInputError("target mask", "some pixels", "an empty mask")
+                return region_map((xs.min(), ys.min(), xs.max() + 1, ys.max() + 1), None, "box",
+                                  rgb.shape[:2])
+            return t.astype(np.float32)
+        if t.shape == (4,):
+            return region_map(tuple(t.tolist()), None, kind, rgb.shape[:2])
+        raise PolicyInputError("target", "a box, an (H, W) mask or a Percept", f"shape {t.shape}")
+
+    def predict_a_in(self, frames: np.ndarray, regions: np.ndarray | None = None) -> np.ndarray:
         """Predict a_in for a batch, (N, H, W, 3) uint8 -> (N, D) radians, without the GMM."""
         check_frames(frames)
         with torch.inference_mode():
-            out = self.model(self.preprocess(frames)).double().numpy()
+            out = self.model(self.preprocess(frames, regions)).double().numpy()
         return out * self._std + self._mean
 
-    def predict(self, rgb: np.ndarray, mode: str | None = None) -> Prediction:
+    def predict(self, rgb: np.ndarray, mode: str | None = None, *, target=None,
+                known: dict[str, float] | None = None, mirror: bool = False) -> Prediction:
         """One head-camera frame -> the skill's key-pose joint configuration.
 
         Args:
             rgb: (H, W, 3) uint8 RGB, any resolution (resized to the contract with OpenCV).
             mode: GMM refinement (``snap``, ``none``, ``gate``, ``blend``); default: the
                 checkpoint's.
+            target: The skill's object in ``rgb`` (see :meth:`region`); required when the
+                contract has a target channel.
+            known: Joint values that the skill does not set (e.g. the other arm's joints as
+                they are now): they replace the network's values before the GMM refinement
+                and are returned unchanged, so the mixture judges the prediction against
+                demonstrations in which those joints were as they are.
+            mirror: Flip the frame and the target left-right before the network sees them:
+                the key pose of an arm in ``meta.mirrored_arms`` (the values are then that
+                arm's joints, in the order of its list there; see :meth:`joints_for`).
 
         Raises:
-            PolicyInputError: ``rgb`` is not an (H, W, 3) uint8 array.
+            PolicyInputError: ``rgb`` is not an (H, W, 3) uint8 array, a target is missing or
+                not wanted, or ``known`` names a joint the policy lacks.
             OutOfDistributionError: ``gate`` mode refused a_in.
 
         """
-        a_in = self.predict_a_in(check_frame(rgb)[None])[0]
+        check_frame(rgb)
+        regions = None if target is None and not self.needs_target else (
+            self.region(rgb, target)[None] if target is not None else None)
+        if mirror:
+            rgb = np.ascontiguousarray(rgb[:, ::-1])
+            regions = None if regions is None else np.ascontiguousarray(regions[:, :, ::-1])
+        a_in = self.predict_a_in(rgb[None], regions)[0]
+        idx = self._known_index(known)
+        for i, v in idx:
+            a_in[i] = v
         r = self.gmm.refine(a_in, mode or self.meta.model.gmm.mode)
-        return Prediction(a_in, r.a_star, r.component, r.mahalanobis, r.log_likelihood)
+        a_star = r.a_star.copy()
+        for i, v in idx:
+            a_star[i] = v
+        return Prediction(a_in, a_star, r.component, r.mahalanobis, r.log_likelihood)
+
+    def joints_for(self, arm_joints: list[str]) -> tuple[list[str], bool] | None:
+        """How this policy predicts the joints ``arm_joints`` (one arm, in any order).
+
+        Returns ``(names, mirror)``: ``names`` are the joints the prediction's values stand for
+        (``joint_names``, or the mirrored arm's list), ``mirror`` whether to predict with
+        ``mirror=True``; None when it predicts none of them for that arm.
+        """
+        want = set(arm_joints)
+        if want <= set(self.joint_names):
+            return list(self.joint_names), False
+        for names in self.meta.mirrored_arms.values():
+            if want <= set(names):
+                return list(names), True
+        return None
+
+    def _known_index(self, known: dict[str, float] | None) -> list[tuple[int, float]]:
+        names = self.joint_names
+        unknown = [j for j in (known or {}) if j not in names]
+        if unknown:
+            raise PolicyInputError("known joints", f"joints of this policy ({', '.join(names)})",
+                                   repr(unknown[0]))
+        return [(names.index(j), float(v)) for j, v in (known or {}).items()]
 
     # ------------------------------------------------------------------ files
     @classmethod

@@ -2,9 +2,15 @@
 
 It has the interface of :class:`skillgraph.sim.expert.ExpertPolicy`: ``key_pose(skill, params,
 world, check)``. It renders the world's head camera, predicts the joint vector with the skill's
-checkpoint (RASNet, then the GMM refinement), puts the predicted joints of the arm the skill
-runs on into the current configuration, and has the motion check that configuration (the
-motion fills its plan from the check). A refused check raises
+checkpoint (RASNet, then the GMM refinement; the joints of the other arms are given to it as
+known, where they are now; a checkpoint whose input has a target channel gets the skill's object
+grounded in the frame as in training, ``skillgraph.policy.grounding``; a checkpoint trained on
+mirrored demonstrations predicts for the other arm on the flipped frame, ``mirrored_arms``),
+puts the predicted joints of the arm the skill runs on into the current configuration, and has
+the motion check that configuration (the motion fills its plan from the check). When the check
+refuses a side grasp, ``search="yaw"`` (the default) tries the same grasp turned about the
+predicted object's axis and raised or lowered a little, as the demonstrator does, and takes
+the first the check accepts (``_turned``). A refused check raises
 :class:`~skillgraph.errors.InfeasibleError` with the check's reasons; a missing or mismatched
 checkpoint raises :class:`~skillgraph.errors.CheckpointError`. It never falls back to another
 policy or a default pose for a learned skill; a skill declared with ``checkpoint = None`` (a
@@ -28,6 +34,7 @@ import numpy as np
 
 from skillgraph.errors import CheckpointError, InfeasibleError
 from skillgraph.policy.errors import OutOfDistributionError
+from skillgraph.policy.grounding import GroundingError
 
 ENV_ROOTS = "SKILLGRAPH_CHECKPOINTS"
 
@@ -86,8 +93,21 @@ class RASNetSimPolicy:
 
     name = "rasnet"
 
-    def __init__(self, checkpoints: dict | None = None, gmm_mode: str | None = None):
+    #: ``search="yaw"``: yaw steps (deg) and height offsets (m) tried, in this order, when
+    #: the check refuses the proposal (the demonstrator's steps, ``ExpertPolicy.side_poses``)
+    YAW_STEPS_DEG = (0, -15, 15, -30, 30, -45, 45)
+    HEIGHT_STEPS_M = (0.0, 0.015, -0.012)
+
+    def __init__(self, checkpoints: dict | None = None, gmm_mode: str | None = None,
+                 search: str = "yaw"):
         from skillgraph.policy.policy import RASNetPolicy
+
+        if search not in ("none", "yaw"):
+            from skillgraph.errors import UnknownNameError
+
+            raise UnknownNameError("key-pose search", search, ("none", "yaw"))
+        self.search = search
+        self._ik: dict = {}
 
         self.checkpoints: dict[str, Path] = {}
         self._given: dict[str, RASNetPolicy] = {}
@@ -125,6 +145,22 @@ class RASNetSimPolicy:
         self._loaded[key] = policy
         return policy
 
+    @staticmethod
+    def _target(policy, params, obs, world):
+        """Ground the skill's object in the frame, as in training: the target channel's region."""
+        if not policy.needs_target:
+            return None
+        from skillgraph.planning import PlanningContext
+        from skillgraph.policy.grounding import target_region
+
+        obj = getattr(params, "obj", None)
+        if obj is None:
+            raise CheckpointError(f"the checkpoint of {policy.skill!r} needs the target object "
+                                  "(its input has a target channel), but the skill has no obj")
+        c = policy.contract
+        return target_region(obs.rgb, obj, c.target, c.grounding, observation=obs,
+                             context=PlanningContext(robot=world.profile))
+
     def key_pose(self, skill, params, world, check):
         """Predict ``skill``'s key pose from the head camera and have the motion check it.
 
@@ -144,25 +180,74 @@ class RASNetSimPolicy:
         policy = self.policy_for(skill, robot)
         arm = params.arm
         joints = list(world.profile.arms[arm].joints)
-        missing = [j for j in joints if j not in policy.joint_names]
-        if missing:
+        how = policy.joints_for(joints)
+        if how is None:
+            missing = [j for j in joints if j not in policy.joint_names]
             raise CheckpointError(
                 f"checkpoint of {skill.name!r} predicts {', '.join(policy.joint_names)}, not the "
                 f"{arm} arm's {', '.join(missing)}; train it on demonstrations with that arm")
+        names, mirror = how
         what = skill.describe(params)
+        obs = world.observe()
+        q = world.q_full()
+        # the joints the skill does not move (the other arm) are known: where they are now
+        known = {n: float(q[world.model.index(j)]) for n, j in zip(policy.joint_names, names,
+                                                                    strict=True)
+                 if j not in joints}
         try:
-            pred = policy.predict(world.observe().rgb, mode=self.gmm_mode)
-        except OutOfDistributionError as e:
+            pred = policy.predict(obs.rgb, mode=self.gmm_mode, known=known, mirror=mirror,
+                                  target=self._target(policy, params, obs, world))
+        except (OutOfDistributionError, GroundingError) as e:
             raise InfeasibleError(f"{what} (rasnet proposal)", [str(e)]) from None
         self.last = pred
-        values = dict(zip(policy.joint_names, pred.a_star, strict=True))
+        values = dict(zip(names, pred.a_star, strict=True))
         q_arm = np.array([values[j] for j in joints], dtype=np.float64)
-        q = world.q_full()
         for j, v in zip(joints, q_arm, strict=True):
             q[world.model.index(j)] = v
         problems = check(arm, None, None, q)
+        turned = (0.0, 0.0)
+        if problems and self.search == "yaw" and getattr(skill, "approach", None) == "side":
+            for deg, dz, q_alt in self._turned(world, arm, joints, q):
+                if not check(arm, None, None, q_alt):
+                    problems, turned = [], (deg, dz)
+                    q_arm = np.array([q_alt[world.model.index(j)] for j in joints])
+                    break
         if problems:
             raise InfeasibleError(f"{what} (rasnet proposal)", problems[:3])
         return KeyPose(arm, q_arm, self.name, {"component": pred.component,
                                               "mahalanobis": pred.mahalanobis,
-                                              "log_likelihood": pred.log_likelihood})
+                                              "log_likelihood": pred.log_likelihood,
+                                              "yaw_turned_deg": turned[0],
+                                              "raised_m": turned[1]})
+
+    def _turned(self, world, arm: str, joints: list[str], q: np.ndarray):
+        """Yield ``(deg, dz, q)``: the proposal turned about the vertical through its grasp point.
+
+        Also raised or lowered a little, as the demonstrator does when the arm is at its limits.
+
+        A side grasp's grasp frame has its origin on the held object's axis, so turning the
+        frame about the vertical line through that origin approaches the same (predicted)
+        object from another side: the demonstrator's own alternatives (15 deg steps about the
+        nominal yaw, ``ExpertPolicy.side_poses``), here about the learned proposal. Each is
+        solved by IK from the proposal (the other joints kept) and only converged ones are
+        yielded; the motion's check judges them.
+        """
+        from skillgraph.kinematics.ik import ArmIK, Target
+
+        if arm not in self._ik:
+            self._ik[arm] = ArmIK(world.model, arm)
+        ik = self._ik[arm]
+        pose = world.model.frame_pose(q, world.profile.arms[arm].ee_frame)
+        for deg in self.YAW_STEPS_DEG:
+            for dz in self.HEIGHT_STEPS_M:
+                if deg == 0 and dz == 0.0:
+                    continue          # the proposal itself, already refused
+                a = np.radians(deg)
+                rz = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0],
+                               [0.0, 0.0, 1.0]])
+                target = pose.copy()
+                target[:3, :3] = rz @ pose[:3, :3]
+                target[2, 3] += dz
+                res = ik.solve(Target.pose(target), q)
+                if res.converged:
+                    yield float(deg), float(dz), res.q

@@ -14,7 +14,8 @@ from skillgraph.policy.data import DemoDataset
 
 
 def square_dataset(n: int = 40, width: int = 128, height: int = 96, dim: int = 6,
-                   square: int | None = None, noise: float = 0.0, seed: int = 0) -> DemoDataset:
+                   square: int | None = None, noise: float = 0.0, seed: int = 0,
+                   regions: bool = False) -> DemoDataset:
     """Make ``n`` frames (height, width, 3) uint8 and (n, dim) targets in radians.
 
     Args:
@@ -25,6 +26,7 @@ def square_dataset(n: int = 40, width: int = 128, height: int = 96, dim: int = 6
         square: Side of the square (pixels); default ``min(width, height) // 6``.
         noise: Std of Gaussian noise added to the targets (radians).
         seed: Everything random derives from it.
+        regions: Also give each frame's target region (the square), for a target channel.
 
     """
     rng = np.random.default_rng(seed)
@@ -32,6 +34,7 @@ def square_dataset(n: int = 40, width: int = 128, height: int = 96, dim: int = 6
     mixing = rng.normal(0.0, 0.5, size=(3, dim))        # rows: x, y, bias
     frames = np.empty((n, height, width, 3), dtype=np.uint8)
     targets = np.empty((n, dim))
+    boxes = np.zeros((n, height, width), np.float32)
     yy, xx = np.mgrid[0:height, 0:width]
     for i in range(n):
         base = 90 + 30 * np.sin(xx / 7.0 + rng.uniform(0, 6)) * np.cos(yy / 9.0)
@@ -39,7 +42,9 @@ def square_dataset(n: int = 40, width: int = 128, height: int = 96, dim: int = 6
         x0 = int(rng.integers(0, width - side))
         y0 = int(rng.integers(0, height - side))
         img[y0:y0 + side, x0:x0 + side] = (220, 60, 40)
+        boxes[i, y0:y0 + side, x0:x0 + side] = 1.0
         frames[i] = np.clip(img, 0, 255).astype(np.uint8)
         cx, cy = (x0 + side / 2) / width, (y0 + side / 2) / height
         targets[i] = np.array([cx, cy, 1.0]) @ mixing + rng.normal(0, noise, size=dim)
-    return DemoDataset(frames, targets, ids=tuple(f"ep{i:03d}" for i in range(n)))
+    return DemoDataset(frames, targets, ids=tuple(f"ep{i:03d}" for i in range(n)),
+                       regions=boxes if regions else None)

@@ -1,7 +1,8 @@
 """Train a RASNet policy on demonstrations and write its checkpoint.
 
 ``train`` resizes the frames to the input contract, splits off a seeded validation set,
-normalises the joint targets (mean/std of the training split, stored in the checkpoint), and
+normalises the joint targets (mean/std of the training split's demonstrated values, stored in
+the checkpoint; a joint that (nearly) never changes is only centred, see ``min_target_std``), and
 optimises eq:loss with AdamW under a warmup + cosine schedule, with photometric augmentation
 only (see ``augment``) and early stopping on the validation loss. The best epoch's weights and a
 GMM fitted on all demonstrated targets become the checkpoint. After every epoch the full state
@@ -33,6 +34,7 @@ from skillgraph.policy.data import (
     frames_to_tensor,
     normalise,
     resize_frames,
+    resize_regions,
 )
 from skillgraph.policy.errors import OutOfDistributionError, PolicyInputError
 from skillgraph.policy.gmm import ActionGMM
@@ -41,6 +43,7 @@ from skillgraph.policy.metadata import (
     IMAGENET_STD,
     CheckpointMeta,
     DatasetInfo,
+    GroundingConfig,
     InputContract,
     TargetNormalisation,
 )
@@ -61,14 +64,32 @@ class TrainConfig(BaseModel):
     min_lr_ratio: float = Field(0.05, ge=0, le=1, description="final lr / lr (cosine)")
     warmup_epochs: int = Field(5, ge=0)
     weight_decay: float = Field(0.05, ge=0)
+    head_lr_scale: float = Field(
+        1.0, gt=0, description="lr multiplier of the action head (the conv, pooling and "
+        "linear layer of eq:ain). A low-dimensional readout (softargmax keypoints, target "
+        "centroid) needs weights of order 1 on a few inputs; at lr 1e-3 Adam moves each by "
+        "about 1e-3 a step, and with 4 steps an epoch the 1M-parameter body memorises the "
+        "training frames long before the readout has grown")
     grad_clip: float = Field(1.0, ge=0, description="max gradient norm; 0 turns it off")
     # --- validation and early stopping
     val_fraction: float = Field(0.2, ge=0, lt=1, description="held out for validation; with "
                                 "0 (or N < 2) validation runs on the training split")
     patience: int = Field(50, ge=0, description="epochs without improvement; 0: never stop")
     min_delta: float = Field(0.0, ge=0)
+    # --- targets
+    masked_loss: bool = Field(True, description="fit only the target values the dataset's mask "
+                              "marks as demonstrated (a two-arm target's moving arm); the other "
+                              "arm's joints are known at inference, not predicted. False: every "
+                              "value, as in the paper (without a mask the two are the same)")
+    min_target_std: float = Field(1e-3, gt=0, description="rad; a joint whose demonstrated "
+                                  "values vary less than this is centred but not scaled, so "
+                                  "IK noise on a joint that never moves is not blown up to "
+                                  "unit variance")
     # --- data
     augment: AugmentConfig = AugmentConfig()
+    grounding: GroundingConfig = Field(
+        GroundingConfig(), description="how the target channel's regions were found (stored "
+        "in the input contract; used only when the model has a target channel)")
     image_mean: tuple[float, float, float] = IMAGENET_MEAN
     image_std: tuple[float, float, float] = IMAGENET_STD
     seed: int = 0
@@ -125,18 +146,30 @@ def lr_at(epoch: int, cfg: TrainConfig) -> float:
     return cfg.lr * (cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * t)))
 
 
-def _train_epoch(model: RASNet, opt: torch.optim.Optimizer, x_tr: torch.Tensor,
-                 y_tr: torch.Tensor, lr: float, tcfg: TrainConfig, gen: torch.Generator) -> float:
+def _param_groups(model: RASNet, tcfg: TrainConfig) -> list[dict]:
+    """Split the parameters: the body at lr, the action head at lr * head_lr_scale."""
+    head = [p for n, p in model.named_parameters() if n.startswith("head.")]
+    body = [p for n, p in model.named_parameters() if not n.startswith("head.")]
+    return [{"params": body, "lr_scale": 1.0},
+            {"params": head, "lr_scale": tcfg.head_lr_scale}]
+
+
+def _train_epoch(model: RASNet, opt: torch.optim.Optimizer, data: _Data, lr: float,
+                 tcfg: TrainConfig, gen: torch.Generator) -> float:
     """One pass over the training split in a seeded order; returns the mean training loss."""
     for g in opt.param_groups:
-        g["lr"] = lr
+        g["lr"] = lr * g.get("lr_scale", 1.0)
     model.train()
+    x_tr, y_tr, m_tr, r_tr = data.x_train, data.y_train, data.m_train, data.r_train
     perm = torch.randperm(len(x_tr), generator=gen)
     total = 0.0
     for i in range(0, len(perm), tcfg.batch_size):
         idx = perm[i:i + tcfg.batch_size]
-        x = photometric_augment(x_tr[idx], tcfg.augment, gen)
-        loss = rasnet_loss(model(normalise(x, tcfg.image_mean, tcfg.image_std)), y_tr[idx])
+        x = normalise(photometric_augment(x_tr[idx], tcfg.augment, gen), tcfg.image_mean,
+                      tcfg.image_std)
+        if r_tr is not None:           # the target channel is geometry: never jittered
+            x = torch.cat([x, r_tr[idx]], dim=1)
+        loss = rasnet_loss(model(x), y_tr[idx], None if m_tr is None else m_tr[idx])
         opt.zero_grad(set_to_none=True)
         loss.backward()
         if tcfg.grad_clip:
@@ -146,13 +179,17 @@ def _train_epoch(model: RASNet, opt: torch.optim.Optimizer, x_tr: torch.Tensor,
     return total / len(x_tr)
 
 
-def _evaluate(model: RASNet, x: torch.Tensor, y: torch.Tensor, batch: int) -> float:
+def _evaluate(model: RASNet, x: torch.Tensor, y: torch.Tensor, m: torch.Tensor | None,
+              batch: int) -> float:
+    """Mean squared error over the (demonstrated) values of the evaluation split."""
     model.eval()
-    total = 0.0
+    err = cnt = 0.0
     with torch.inference_mode():
         for i in range(0, len(x), batch):
-            total += float(rasnet_loss(model(x[i:i + batch]), y[i:i + batch])) * len(x[i:i + batch])
-    return total / max(1, len(x))
+            sq = (model(x[i:i + batch]) - y[i:i + batch]).square()
+            w = torch.ones_like(sq) if m is None else m[i:i + batch].to(sq.dtype)
+            err, cnt = err + float((sq * w).sum()), cnt + float(w.sum())
+    return err / max(1.0, cnt)
 
 
 def _loss_curve_png(history: list[EpochRecord], best_epoch: int) -> bytes:
@@ -201,7 +238,8 @@ def train(dataset: DemoDataset, config: RASNetConfig, out_dir: str | Path, *, ro
           train_config: TrainConfig | None = None, resume: bool = True, progress: bool = True,
           state_dir: str | Path | None = None, keep_state: bool = False,
           on_epoch_end: Callable[[EpochRecord], None] | None = None,
-          provenance: dict | None = None) -> TrainResult:
+          provenance: dict | None = None,
+          mirrored_arms: dict[str, list[str]] | None = None) -> TrainResult:
     """Train RASNet + GMM on ``dataset`` and write the checkpoint folder ``out_dir``.
 
     Args:
@@ -220,6 +258,9 @@ def train(dataset: DemoDataset, config: RASNetConfig, out_dir: str | Path, *, ro
             the run there (resumable).
         provenance: Further :class:`DatasetInfo` fields for the checkpoint (``source``,
             ``seeds``).
+        mirrored_arms: For ``CheckpointMeta.mirrored_arms``: arms whose samples in
+            ``dataset`` are already mirrored (frame flipped, targets that arm's joints in the
+            order of its list), which the checkpoint then also serves.
 
     Returns:
         A :class:`TrainResult`.
@@ -244,7 +285,8 @@ def train(dataset: DemoDataset, config: RASNetConfig, out_dir: str | Path, *, ro
     # --- model, optimiser, RNGs
     torch.manual_seed(tcfg.seed)
     model = RASNet(config)
-    opt = torch.optim.AdamW(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
+    opt = torch.optim.AdamW(_param_groups(model, tcfg), lr=tcfg.lr,
+                            weight_decay=tcfg.weight_decay)
     gen = torch.Generator().manual_seed(tcfg.seed)
     fingerprint = _fingerprint(data_hash, config, tcfg)
     state = TrainingState(fingerprint=fingerprint)
@@ -264,8 +306,8 @@ def train(dataset: DemoDataset, config: RASNetConfig, out_dir: str | Path, *, ro
         for epoch in range(state.epoch, 0 if stopped else tcfg.epochs):
             te = time.perf_counter()
             lr = lr_at(epoch, tcfg)
-            loss = _train_epoch(model, opt, data.x_train, data.y_train, lr, tcfg, gen)
-            val = _evaluate(model, data.x_val, data.y_val, max(tcfg.batch_size, 16))
+            loss = _train_epoch(model, opt, data, lr, tcfg, gen)
+            val = _evaluate(model, data.x_val, data.y_val, data.m_val, max(tcfg.batch_size, 16))
             rec = EpochRecord(epoch + 1, loss, val, lr, time.perf_counter() - te)
             history.append(rec)
             if val < state.best_val_loss - tcfg.min_delta:
@@ -289,7 +331,8 @@ def train(dataset: DemoDataset, config: RASNetConfig, out_dir: str | Path, *, ro
     model.load_state_dict(best)
     policy = _make_policy(model, dataset, data, config, tcfg, state, stopped,
                           dict(robot=robot, skill=skill, joint_names=names, data_hash=data_hash,
-                               provenance=dict(provenance or {})))
+                               provenance=dict(provenance or {}),
+                               mirrored_arms=dict(mirrored_arms or {})))
     policy.save(out_dir, extra_files={"loss_curve.png": _loss_curve_png(history,
                                                                         state.best_epoch)})
     if not keep_state and state_dir.exists():
@@ -303,26 +346,58 @@ class _Data(NamedTuple):
 
     x_train: torch.Tensor      # (N_train, 3, H, W) in [0, 1], augmented per batch
     y_train: torch.Tensor      # (N_train, D) normalised
-    x_val: torch.Tensor        # (N_val, 3, H, W) normalised images
+    x_val: torch.Tensor        # (N_val, C, H, W) network input (normalised, + target channel)
     y_val: torch.Tensor
     train_idx: np.ndarray
     val_idx: np.ndarray        # held out (empty when there is too little data)
     eval_idx: np.ndarray       # what validation runs on: val_idx, or train_idx if that is empty
     target_mean: np.ndarray    # (D,) radians
     target_std: np.ndarray     # (D,) radians
+    m_train: torch.Tensor | None = None   # (N_train, D) bool: values the loss counts
+    m_val: torch.Tensor | None = None
+    r_train: torch.Tensor | None = None   # (N_train, 1, H, W) target channel, or None
+
+
+def target_statistics(targets: np.ndarray, mask: np.ndarray, min_std: float
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-joint mean and std (rad) over the demonstrated values; std 1 where it is < min_std.
+
+    A joint with no demonstrated value gets mean 0, std 1. A constant or nearly constant joint
+    is centred but not scaled: dividing IK noise of 1e-6 rad by its own std would make the
+    network fit noise at unit variance (and any error on it would dominate the loss).
+    """
+    t = np.asarray(targets, dtype=np.float64)
+    m = np.asarray(mask, bool)
+    n = m.sum(axis=0)
+    mean = np.where(n > 0, (t * m).sum(axis=0) / np.maximum(n, 1), 0.0)
+    var = np.where(n > 0, (((t - mean) * m) ** 2).sum(axis=0) / np.maximum(n, 1), 1.0)
+    std = np.sqrt(var)
+    return mean, np.where(std >= min_std, std, 1.0)
 
 
 def _prepare_data(dataset: DemoDataset, config: RASNetConfig, tcfg: TrainConfig) -> _Data:
-    images = frames_to_tensor(resize_frames(dataset.frames, config.image_width,
-                                            config.image_height))
+    w, h = config.image_width, config.image_height
+    images = frames_to_tensor(resize_frames(dataset.frames, w, h))
+    regions = None
+    if config.target_channel != "none":
+        if dataset.regions is None:
+            raise PolicyInputError("dataset regions", "the target object's region in every "
+                                   f"frame (the model has a {config.target_channel!r} target "
+                                   "channel)", "none")
+        regions = torch.from_numpy(resize_regions(dataset.regions, w, h))[:, None]
     tr, va = split_indices(len(dataset), tcfg.val_fraction, tcfg.seed)
     targets = np.asarray(dataset.targets, dtype=np.float64)
-    mean, std = targets[tr].mean(axis=0), targets[tr].std(axis=0)
-    std = np.where(std > 1e-6, std, 1.0)
+    mask = dataset.target_mask if tcfg.masked_loss else np.ones(targets.shape, bool)
+    mean, std = target_statistics(targets[tr], mask[tr], tcfg.min_target_std)
     y = torch.from_numpy((targets - mean) / std).float()
+    m = None if mask.all() else torch.from_numpy(mask)
     ev = va if len(va) else tr
-    return _Data(images[tr], y[tr], normalise(images[ev], tcfg.image_mean, tcfg.image_std), y[ev],
-                 tr, va, ev, mean, std)
+    x_ev = normalise(images[ev], tcfg.image_mean, tcfg.image_std)
+    if regions is not None:
+        x_ev = torch.cat([x_ev, regions[ev]], dim=1)
+    return _Data(images[tr], y[tr], x_ev, y[ev], tr, va, ev, mean, std,
+                 None if m is None else m[tr], None if m is None else m[ev],
+                 None if regions is None else regions[tr])
 
 
 def _make_policy(model: RASNet, dataset: DemoDataset, data: _Data, config: RASNetConfig,
@@ -334,8 +409,12 @@ def _make_policy(model: RASNet, dataset: DemoDataset, data: _Data, config: RASNe
     va = data.val_idx
     meta = CheckpointMeta(
         robot=what["robot"], skill=what["skill"], joint_names=what["joint_names"],
+        mirrored_arms=what.get("mirrored_arms", {}),
         input=InputContract(width=config.image_width, height=config.image_height,
-                            mean=tcfg.image_mean, std=tcfg.image_std),
+                            mean=tcfg.image_mean, std=tcfg.image_std,
+                            target=config.target_channel,
+                            grounding=tcfg.grounding if config.target_channel != "none"
+                            else None),
         model=config,
         target=TargetNormalisation(mean=data.target_mean.tolist(),
                                    std=data.target_std.tolist()),
@@ -356,26 +435,40 @@ def _make_policy(model: RASNet, dataset: DemoDataset, data: _Data, config: RASNe
 
 def _metrics(policy: RASNetPolicy, dataset: DemoDataset, val_idx: np.ndarray,
              state: TrainingState, model: RASNet) -> dict:
-    """Measure validation errors in radians, of a_in and of the configured GMM refinement."""
+    """Measure validation errors in radians, of a_in and of the configured GMM refinement.
+
+    ``val_rmse_rad`` counts the demonstrated values (the dataset's mask: on a two-arm target,
+    the arm that moved), the values the policy is used for; ``val_rmse_all_rad`` every value.
+    The refinement is given the other values as known, as the sim policy does.
+    """
     truth = np.asarray(dataset.targets, dtype=np.float64)[val_idx]
-    a_in = policy.predict_a_in(dataset.frames[val_idx])
+    mask = dataset.target_mask[val_idx]
+    regions = None if dataset.regions is None or not policy.needs_target else \
+        dataset.regions[val_idx]
+    a_in = policy.predict_a_in(dataset.frames[val_idx], regions)
     refined, refused = [], 0
-    for a in a_in:
+    for a, t, m in zip(a_in, truth, mask, strict=True):
+        a = a.copy()
+        a[~m] = t[~m]       # known, as RASNetPolicy.predict(known=...) does
         try:
-            refined.append(policy.gmm.refine(a).a_star)
+            r = policy.gmm.refine(a).a_star.copy()
+            r[~m] = t[~m]
+            refined.append(r)
         except OutOfDistributionError:
             refused += 1
             refined.append(np.full_like(a, np.nan))
     refined = np.asarray(refined)
     ok = ~np.isnan(refined).any(axis=1)
-    rmse = np.sqrt(((a_in - truth) ** 2).mean(axis=0))
+    sq = (a_in - truth) ** 2
+    per_joint = np.sqrt((sq * mask).sum(axis=0) / np.maximum(mask.sum(axis=0), 1))
+    sq_ref = (refined[ok] - truth[ok]) ** 2
     return {
         "best_val_loss": state.best_val_loss,
         "best_epoch": state.best_epoch,
-        "val_rmse_rad": float(np.sqrt(((a_in - truth) ** 2).mean())),
-        "val_rmse_per_joint_rad": rmse.tolist(),
-        "val_rmse_refined_rad": float(np.sqrt(((refined[ok] - truth[ok]) ** 2).mean()))
-        if ok.any() else None,
+        "val_rmse_rad": float(np.sqrt(sq[mask].mean())),
+        "val_rmse_all_rad": float(np.sqrt(sq.mean())),
+        "val_rmse_per_joint_rad": per_joint.tolist(),
+        "val_rmse_refined_rad": float(np.sqrt(sq_ref[mask[ok]].mean())) if ok.any() else None,
         "val_refused": refused,
         "gmm_components": policy.gmm.n_components,
         "parameters": count_parameters(model),

@@ -20,7 +20,8 @@ def data(tmp_path_factory):
 
 
 def fit(data, out, **kw):
-    kw = {"epochs": 2, "config": TINY, "train_config": FAST, "progress": False, **kw}
+    kw = {"epochs": 2, "config": TINY, "train_config": FAST, "progress": False,
+          "targets": "arms", **kw}
     return train_skill("side_grasp", "humanoid", data, out, **kw)
 
 
@@ -65,3 +66,60 @@ def test_bad_requests(data, tmp_path):
     with pytest.raises(DatasetError, match="9 episodes, 40 asked"):
         fit(data, tmp_path / "x", demos=40)
     assert not (tmp_path / "x").exists()
+
+
+def test_the_mask_marks_the_moving_arm(data):
+    from skillgraph.demos.loading import load_demos
+
+    d = load_demos(data)
+    m = d.dataset.mask
+    for e, row in zip(d.episodes, m, strict=True):
+        assert [j for j, on in zip(d.joint_names, row, strict=True) if on] == \
+            e.key_pose.joint_names
+        # the values not demonstrated are the other arm as it was
+        idle = [j for j, on in zip(d.joint_names, row, strict=True) if not on]
+        assert all(e.key_config[j] == e.start_config[j] for j in idle)
+
+
+def test_a_target_channel_needs_the_object_in_the_frames(data, tmp_path):
+    # the fake frames hold a red square, no Fanta: the grounding finds nothing
+    cfg = TINY.model_copy(update={"target_channel": "mask"})
+    with pytest.raises(DatasetError, match="fanta"):
+        fit(data, tmp_path / "t", demos=8, config=cfg)
+
+
+def test_input_presets():
+    from skillgraph.demos.training import preset
+
+    model, training = preset()
+    assert model.target_channel == "box" and model.head_target == "centroid"
+    assert training.head_lr_scale > 1 and training.masked_loss
+    rgb, _ = preset("rgb")
+    assert rgb == RASNetConfig()
+    with pytest.raises(UnknownNameError, match="input preset"):
+        preset("depth")
+
+
+def test_mirrored_targets_are_one_arms_joints_from_every_episode(data, tmp_path):
+    import numpy as np
+
+    from skillgraph.demos.loading import load_demos
+
+    out = tmp_path / "m"
+    res, d = fit(data, out, demos=8, targets="auto")   # the humanoid is mirror symmetric
+    raw = load_demos(data, limit=8)
+    canon = max(("left", "right"), key=[e.arm for e in raw.episodes].count)
+    policy = load_checkpoint(out)
+    assert policy.joint_names == d.joint_names == [
+        j for j in raw.joint_names if j[0] == canon[0]]
+    other = "left" if canon == "right" else "right"
+    assert list(policy.meta.mirrored_arms) == [other]
+    assert d.dataset.mask is None and d.dataset.dim == 6
+    for i, e in enumerate(raw.episodes):
+        flipped = e.arm != canon
+        assert np.array_equal(d.dataset.frames[i], raw.dataset.frames[i][:, ::-1] if flipped
+                              else raw.dataset.frames[i])
+        assert d.dataset.targets[i].tolist() == e.key_pose.q_rad
+    assert policy.gmm.dim == 6
+    with pytest.raises(UnknownNameError, match="target form"):
+        fit(data, tmp_path / "y", targets="both")

@@ -74,7 +74,7 @@ def test_snap_returns_a_demonstrated_mean():
 
 def test_a_refused_check_raises_with_its_reasons():
     with pytest.raises(InfeasibleError, match="r_index_distal hits sprite"):
-        RASNetSimPolicy({"side_grasp": make_policy()}).key_pose(
+        RASNetSimPolicy({"side_grasp": make_policy()}, search="none").key_pose(
             skills.get("side_grasp"), params("right"), FakeWorld(),
             Check(["r_index_distal hits sprite (4 mm deep)"]))
 
@@ -121,3 +121,59 @@ def test_registered_as_a_policy():
     from skillgraph.pipeline import policies
 
     assert policies.get("rasnet") is RASNetSimPolicy and RASNetSimPolicy.name == "rasnet"
+
+
+def test_other_arms_are_known_and_the_target_is_grounded(monkeypatch):
+    """Ground the target for a target-channel checkpoint; hand the idle arm's joints as known.
+
+    The joints of the arm that does not move are given to the policy where they are now.
+    """
+    import torch
+
+    import skillgraph.policy.grounding as grounding
+    from skillgraph.policy import (
+        ActionGMM,
+        CheckpointMeta,
+        GroundingConfig,
+        InputContract,
+        RASNet,
+        RASNetConfig,
+        RASNetPolicy,
+        TargetNormalisation,
+    )
+
+    joints = LEFT + RIGHT
+    cfg = RASNetConfig(image_width=32, image_height=32, channels=(8, 16, 16, 32),
+                       head_channels=8, output_dim=12, target_channel="box")
+    targets = np.random.default_rng(0).normal(0, 0.5, size=(12, 12))
+    meta = CheckpointMeta(
+        robot="humanoid", skill="side_grasp", joint_names=joints,
+        input=InputContract(width=32, height=32, target="box", grounding=GroundingConfig()),
+        model=cfg, target=TargetNormalisation(mean=[0.0] * 12, std=[1.0] * 12))
+    torch.manual_seed(0)
+    policy = RASNetPolicy(RASNet(cfg), ActionGMM(cfg.gmm).fit(targets), meta)
+    asked = []
+
+    def fake_region(rgb, obj, kind, config, observation=None, context=None, planner=None):
+        asked.append((obj, kind, config))
+        r = np.zeros(rgb.shape[:2], np.float32)
+        r[10:20, 5:15] = 1.0
+        return r
+
+    monkeypatch.setattr(grounding, "target_region", fake_region)
+    world = FakeWorld()
+    sim = RASNetSimPolicy({"side_grasp": policy}, gmm_mode="snap")
+    kp = sim.key_pose(skills.get("side_grasp"), params("right"), world, Check())
+    assert asked == [("fanta", "box", GroundingConfig())]
+    assert list(sim.last.a_star[:6]) == [0.25] * 6          # the left arm, as it is
+    region = fake_region(world.obs.rgb, "fanta", "box", None)
+    a_in = policy.predict_a_in(world.obs.rgb[None], region[None])[0]
+    assert kp.q_arm.shape == (6,) and not np.allclose(kp.q_arm, a_in[6:])  # snapped
+
+    def not_found(*a, **k):
+        raise grounding.GroundingError("fanta", "rule_based", "nothing orange in the frame")
+
+    monkeypatch.setattr(grounding, "target_region", not_found)
+    with pytest.raises(InfeasibleError, match="nothing orange"):
+        RASNetSimPolicy({"side_grasp": policy}).key_pose(
+            skills.get("side_grasp"), params("left"), FakeWorld(), Check())
