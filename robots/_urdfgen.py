@@ -1,4 +1,4 @@
-"""Primitive-geometry URDF building blocks for the generated arm robots (desktop, aloha).
+"""Primitive-geometry URDF building blocks for the generated robots (humanoid, desktop, aloha).
 
 A link is a list of primitives (box, cylinder, sphere) and one mass; its inertia is computed from
 the primitives (mass shared by volume, parallel-axis theorem). A joint is a parent, a child, an
@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+M = np.diag([1.0, -1.0, 1.0])  # mirror through the y = 0 (sagittal) plane
 
 
 def rot(axis: str, angle: float) -> np.ndarray:
@@ -38,6 +40,7 @@ class Shape:
     r: np.ndarray = field(default_factory=lambda: np.eye(3))
     color: str = "body"
     collide: bool = True
+    visual: bool = True
 
     def volume(self) -> float:
         if self.kind == "box":
@@ -57,6 +60,12 @@ class Shape:
         else:
             i = np.eye(3) * 0.4 * m * self.size[0] ** 2
         return self.r @ i @ self.r.T
+
+    def mirrored(self) -> Shape:
+        x, y, z = self.xyz
+        return Shape(
+            self.kind, self.size, (x, -y, z), M @ self.r @ M, self.color, self.collide, self.visual
+        )
 
 
 def box(size, xyz=(0, 0, 0), r=None, color="body", collide=True) -> Shape:
@@ -82,6 +91,9 @@ class Link:
     mass: float
     shapes: list[Shape]
     friction: float | None = None
+
+    def mirrored(self, name: str) -> Link:
+        return Link(name, self.mass, [s.mirrored() for s in self.shapes], self.friction)
 
     def inertial(self) -> tuple[np.ndarray, np.ndarray]:
         """Centre of mass and inertia about it, mass shared among the shapes by volume."""
@@ -111,6 +123,13 @@ class Joint:
     r: np.ndarray = field(default_factory=lambda: np.eye(3))
     axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
     limit: tuple[float, float, float, float] | None = None  # lower, upper, effort, velocity
+
+    def mirrored(self, rename) -> Joint:
+        """Mirror the joint through the y = 0 plane, names mapped by ``rename``."""
+        x, y, z = self.xyz
+        a = self.axis
+        return Joint(rename(self.name), self.kind, rename(self.parent), rename(self.child),
+                     (x, -y, z), M @ self.r @ M, (-a[0], a[1], -a[2]), self.limit)
 
 
 def _f(v) -> str:
@@ -146,10 +165,11 @@ def to_urdf(name: str, links: list[Link], joints: list[Joint], colors: dict, gen
         ]
         for s in lk.shapes:
             origin = f'<origin xyz="{_f(s.xyz)}" rpy="{_f(rpy(s.r))}"/>'
-            out.append(
-                f"    <visual>{origin}<geometry>{_geometry(s)}</geometry>"
-                f'<material name="{s.color}"/></visual>'
-            )
+            if s.visual:
+                out.append(
+                    f"    <visual>{origin}<geometry>{_geometry(s)}</geometry>"
+                    f'<material name="{s.color}"/></visual>'
+                )
             if s.collide:
                 out.append(
                     f"    <collision>{origin}<geometry>{_geometry(s)}</geometry></collision>"
