@@ -371,12 +371,17 @@ class RuleBasedPlanner(Planner):
                 side, top, why = True, True, "semantic only: approaches not checked"
         trace.append(TraceStep(step="approach", detail=why, data={"side": side, "top": top}))
         recipient_y = self._recipient_y(recipient, obs)
-        arm = self._choose_arm(desc, context.state, g, recipient_y)
+        failed = [f for f in context.failed if f.invocation.params.get("obj") == obj]
+        arm = self._choose_arm(desc, context.state, g, recipient_y,
+                               tried={f.invocation.params.get("arm") for f in failed})
+        if failed and any(f.invocation.params.get("arm") != arm for f in failed):
+            trace.append(TraceStep(step="recover", detail=(
+                f"the {obj} was tried with the other arm and failed: the {arm} arm now")))
         with clock.stage("score"):
             facts = self._perceived(obj, desc, verdict.shape, side, top, arm, context.state)
-            excluded = {
-                f.invocation.skill for f in context.failed if f.invocation.params.get("obj") == obj
-            }
+            # what failed with this arm (another arm may still do it)
+            excluded = {f.invocation.skill for f in failed
+                        if f.invocation.params.get("arm", arm) == arm}
             scores = score_skills(obj, arm, facts, verdict.confidence, excluded)
         grasps = [s for s in scores if s.applicable]
         others = [s.skill for s in scores if not s.applicable]
@@ -442,7 +447,7 @@ class RuleBasedPlanner(Planner):
             f"middle, the {taker} hand takes it"), data={"from": arm, "to": taker}))
         approach = getattr(skills.get(grasp), "approach", "side")  # what the second grasp needs
         put = g.add("place", {"obj": obj, "arm": arm, "region": "middle", "toward": taker,
-                              "approach": approach}, after=[prev])
+                              "approach": approach, "then": grasp}, after=[prev])
         return g.add(grasp, {"obj": obj, "arm": taker}, after=[put])
 
     # -- goals ---------------------------------------------------------------------------------------
@@ -551,15 +556,24 @@ class RuleBasedPlanner(Planner):
         return None if p is None else float(p[1])
 
     def _choose_arm(
-        self, desc, state: State, g: SkillGraph, recipient_y: float | None = None
+        self, desc, state: State, g: SkillGraph, recipient_y: float | None = None,
+        tried: set = frozenset(),
     ) -> str:
         """The arm on the object's side; for a delivery, the arm on the recipient's side as long as
-        the object is within ``shared_reach_m`` of the middle (both arms reach there).
+        the object is within ``shared_reach_m`` of the middle (both arms reach there). When
+        re-planning, an arm that has not ``tried`` the object yet, if it reaches it (a grasp
+        refused as infeasible by one arm, or slipped from it, may suit the other, and a pass
+        brings the object back to the recipient's side).
         """
         y = desc.foot_xy_m[1] if desc.on_table else 0.0
         arm = "right" if y <= 0 else "left"
         if recipient_y is not None and abs(y) <= self.config.shared_reach_m:
             arm = "right" if recipient_y <= 0 else "left"
+        other = "left" if arm == "right" else "right"
+        if arm in tried and other not in tried:
+            reaches = y >= -self.config.shared_reach_m if other == "left" else y <= self.config.shared_reach_m
+            if reaches:
+                arm = other
         if state and HandEmpty(arm) not in state and any(isinstance(p, HandEmpty) for p in state):
             arm = "left" if arm == "right" else "right"
         return arm

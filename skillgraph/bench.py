@@ -100,7 +100,7 @@ def case_graph(case: Case, world):
 
         approach = getattr(skills.get(first), "approach", "side")
         prev = g.add("place", {"obj": case.obj, "arm": arm, "region": "middle", "toward": recipient,
-                               "approach": approach}, after=[prev])
+                               "approach": approach, "then": first}, after=[prev])
         prev = g.add(first, {"obj": case.obj, "arm": recipient}, after=[prev])
         for skill in rest:
             prev = g.add(skill, {"obj": case.obj, "arm": recipient}, after=[prev])

@@ -30,6 +30,8 @@ class PlaceParams(SkillParams):
     region: Literal["middle", "near"] = "middle"
     toward: Arm | None = None  # in the middle, prefer the side of the arm that takes it next
     approach: Literal["side", "top"] = "side"  # the approach the spot must leave clear
+    # the grasp skill the ``toward`` arm takes it with next: the spot must be in its reach
+    then: str | None = None
 
 
 class Place(Skill):

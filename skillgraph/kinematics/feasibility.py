@@ -106,8 +106,15 @@ def _checker(
     return CollisionChecker(model, obstacles, margin_m=margin_m, touch_ok=touch_ok)
 
 
+# A joint this little outside its limit is no violation: a configuration read back from position
+# control sits a few 1e-5 rad past the limit it was driven to (a finger commanded to 0.0 reads
+# -0.00002), and naming that made every roadmap node copied from it infeasible.
+LIMIT_TOLERANCE_RAD = 1e-3
+
+
 def _configuration_violations(
-    model: RobotModel, q: np.ndarray, checker: CollisionChecker, at: float | None, tol: float = 1e-9
+    model: RobotModel, q: np.ndarray, checker: CollisionChecker, at: float | None,
+    tol: float = LIMIT_TOLERANCE_RAD,
 ) -> list[Violation]:
     out = []
     lo, hi = model.model.lowerPositionLimit, model.model.upperPositionLimit

@@ -62,22 +62,27 @@ class ExpertPolicy:
 
     # -- candidates --------------------------------------------------------------------------
 
-    def grasp_candidates(self, skill, params, world) -> Iterator[tuple[str | None, np.ndarray]]:
-        """(IK frame, 4x4 target pose) candidates for a grasp of ``params.obj``."""
+    def grasp_candidates(self, skill, params, world, at: np.ndarray | None = None
+                         ) -> Iterator[tuple[str | None, np.ndarray]]:
+        """(IK frame, 4x4 target pose) candidates for a grasp of ``params.obj``; ``at`` (xy):
+        as if the object stood on the table there, as it is oriented now (a pass's spot)."""
         sc = world.scene
         obj = params.obj
         pose = sc.pose(obj)
         centre = np.array(pose.position)
         corners = sc.box_corners(obj)
+        if at is not None:
+            shift = np.r_[np.asarray(at) - centre[:2],
+                          world.profile.workspace.table_height_m - corners[:, 2].min()]
+            centre, corners = centre + shift, corners + shift
         top_z, bottom_z = corners[:, 2].max(), corners[:, 2].min()
         approach = getattr(skill, "approach", "side")
-        shoulder = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].joints[0])[:3, 3]
         if approach == "side":
             yield from ((None, t) for t in self.side_poses(world, params.arm, centre, bottom_z, top_z))
         elif skill.posture == "top_pinch":
             # thumb and index close across one of the object's horizontal sides, at mid-height
             frame = world.profile.arms[params.arm].grasp("top_pinch", "top").frame
-            for rot in self._top_rotations(world, params.arm, pose, corners, pinch=True):
+            for rot in self._top_rotations(world, params.arm, centre, pose, pinch=True):
                 for h in self.pinch_heights_m:  # the lowest whose fingertips clear the table
                     yield frame, _pose(rot, np.r_[centre[:2], bottom_z + h])
         else:  # top-down power grasp of a roughly round object: the hand's yaw is free
@@ -87,7 +92,7 @@ class ExpertPolicy:
             tall = top_z - bottom_z > self.tall_m
             heights = self.tall_grasp_heights_m if tall else self.top_grasp_heights_m
             ahead = 0.0 if tall else self.top_grasp_ahead_m
-            for rot in self._top_rotations(world, params.arm, pose, corners, pinch=False):
+            for rot in self._top_rotations(world, params.arm, centre, pose, pinch=False):
                 for dz in heights:
                     yield None, _pose(rot, np.r_[centre[:2], top_z + dz] + rot[:, 0] * ahead)
 
@@ -114,22 +119,27 @@ class ExpertPolicy:
                 for dz, back in ((0.0, 0.0), (0.015, 0.0), (-0.012, 0.0), (0.0, 0.01)):
                     yield _pose(rot, np.r_[centre[:2] - z[:2] * back, height + dz])
 
-    def can_side_grasp(self, world, arm: str, centre: np.ndarray, bottom_z: float, top_z: float,
-                       obj: str | None = None, tries: int = 24) -> bool:
-        """Whether ``arm`` has a reachable, collision-free side grasp of a cylinder at
-        ``centre``: the key and the pre-grasp configurations (IK and configuration checks; no
-        paths, so a cheap filter rather than a guarantee)."""
-        from skillgraph.sim.motion import GraspMotion, _Checks, _continue, _pose_target, _with_posture
+    def can_grasp_at(self, world, skill, arm: str, obj: str, at: np.ndarray,
+                     free: tuple[str, ...] = (), tries: int = 24) -> bool:
+        """Whether ``arm`` has a reachable, collision-free ``skill`` grasp of ``obj`` as if it
+        stood at ``at`` (xy): the key and the pre-grasp configurations, the arms in ``free``
+        at home (IK and configuration checks, no paths: a cheap filter, not a guarantee)."""
+        from skillgraph.sim.motion import GraspMotion, _Checks, _with_posture
 
-        checks = _Checks(world, skip=(obj,) if obj else ())
-        ik = self.ik(world, arm)
+        checks = _Checks(world, skip=(obj,))
+        seed = world.q_full()
+        for other in free:  # e.g. the giver, which goes home after putting the object down
+            for j in world.profile.arms[other].joints:
+                seed[world.model.index(j)] = world.profile.home.get(j, 0.0)
         hand = world.profile.hands[world.profile.arms[arm].hand]
-        preshape = "side_open" if "side_open" in hand.postures else "open"
+        preshape = skill.preshape if skill.preshape in hand.postures else "open"
         back = GraspMotion.approaches_m[-1]
-        for n, pose in enumerate(self.side_poses(world, arm, centre, bottom_z, top_z)):
+        params = type("At", (), {"obj": obj, "arm": arm})
+        for n, (frame, pose) in enumerate(self.grasp_candidates(skill, params, world, at=at)):
             if n >= tries:
                 return False
-            res = ik.solve(Target.pose(pose), world.q_full())
+            ik = self.ik(world, arm, frame)
+            res = ik.solve(Target.pose(pose), seed)
             if not res.converged:
                 continue
             q_key = _with_posture(world, res.q, arm, preshape)
@@ -137,13 +147,13 @@ class ExpertPolicy:
                 continue
             pre = pose.copy()
             pre[:3, 3] -= pose[:3, 2] * back
-            q_pre = _continue(world, arm, [_pose_target(pre)], q_key)
-            if q_pre is not None and not checks.config(q_pre):
+            res_pre = ik.solve(Target.pose(pre), q_key)
+            if res_pre.converged and not checks.config(_with_posture(world, res_pre.q, arm, preshape)):
                 return True
         return False
 
     @staticmethod
-    def _top_rotations(world, arm: str, pose, corners, pinch: bool):
+    def _top_rotations(world, arm: str, centre: np.ndarray, pose, pinch: bool):
         """Palm-down hand rotations, tilted up to 20 deg about the fingers' axis.
 
         A 6-DoF arm can only point a palm-down hand within a window of yaws, so: for a pinch,
@@ -152,7 +162,6 @@ class ExpertPolicy:
         shoulder-to-object line, toward the body's middle).
         """
         sign = 1.0 if arm == "right" else -1.0
-        centre = np.array(pose.position)
         shoulder = world.model.frame_pose(world.q_full(), world.profile.arms[arm].joints[0])[:3, 3]
         comfy = math.atan2(centre[1] - shoulder[1], centre[0] - shoulder[0]) + sign * math.radians(40)
         if pinch:
@@ -170,13 +179,12 @@ class ExpertPolicy:
         else:
             yaws = [comfy + math.radians(15 * k) for k in sorted(range(-12, 12), key=abs)]
         z = np.array([0.0, 0.0, -1.0])
+        rolls = [_rotation_x(math.radians(t)) for t in (0.0, 10.0, -10.0, 20.0, -20.0)]
         for yaw in yaws:
             x = np.array([math.cos(yaw), math.sin(yaw), 0.0])
             rot = np.column_stack([x, np.cross(z, x), z])
-            for tilt in (0.0, 10.0, -10.0, 20.0, -20.0):
-                t = math.radians(tilt)
-                rx = np.array([[1, 0, 0], [0, math.cos(t), -math.sin(t)], [0, math.sin(t), math.cos(t)]])
-                yield rot @ rx
+            for r in rolls:
+                yield rot @ r
 
     # -- the policy interface ----------------------------------------------------------------
 
@@ -303,14 +311,19 @@ class ExpertPolicy:
                      for y in np.arange(ws.y_m[0], ws.y_m[1] + 1e-9, 0.03)]
         need = 0 if params.approach == "side" else 1  # (side clear, top clear)
         spots = [p for p in spots if approaches_at(p, others, world.thresholds)[need]]
+        # and nothing where the object's own footprint lands (the top clearance is a centre
+        # distance: a tissue 4.6 cm from a can's centre was put down leaning on it)
+        spots = [p for p in spots if _footprint_clear(world, params.obj, p)]
         spots.sort(key=lambda p: float(np.linalg.norm(p - want)))
         corners = world.scene.box_corners(params.obj)
         height = corners[:, 2].max() - corners[:, 2].min()
-        if params.toward and params.approach == "side":
-            # a pass: spots where the arm that takes it next has a side grasp first
-            top = ws.table_height_m + height
-            good = [p for p in spots[:40] if self.can_side_grasp(
-                world, params.toward, p, ws.table_height_m, top, params.obj)]
+        if params.toward and params.then:
+            # a pass: spots where the arm that takes it next reaches its grasp first
+            from skillgraph.registry import skills
+
+            then = skills.get(params.then)
+            good = [p for p in spots[:40] if self.can_grasp_at(
+                world, then, params.toward, params.obj, p, free=(params.arm,))]
             spots = good + [p for p in spots if not any(p is g for g in good)]
         up = _vertical_axis(ee)
         for p in spots:
@@ -342,6 +355,24 @@ class ExpertPolicy:
                         yield None, _pose(r @ ee[:3, :3], np.r_[xy, height])
 
 
+def _footprint_clear(world, obj: str, at: np.ndarray, gap_m: float = 0.01) -> bool:
+    """Whether ``obj`` stood at ``at`` (xy) keeps ``gap_m`` from everything else on the table
+    (footprints as circles round their axis-aligned bounds; the human hand hovers, water flows)."""
+    sc = world.scene
+
+    def radius(name: str) -> float:
+        lo, hi = sc.client.getAABB(sc.body(name))
+        return 0.5 * max(hi[0] - lo[0], hi[1] - lo[1])
+
+    mine = radius(obj)
+    for n in sc.names():
+        if n == obj or sc.kind(n) in ("hand", "water"):
+            continue
+        if np.linalg.norm(np.asarray(sc.pose(n).position[:2]) - at) < mine + radius(n) + gap_m:
+            return False
+    return True
+
+
 def _most_common(reasons: list[str], n: int) -> list[str]:
     """The ``n`` most frequent reasons, the kind of a reason being its text before any figure
     in brackets (\"unreachable (248 mm off)\" counts with \"unreachable (251 mm off)\")."""
@@ -359,6 +390,11 @@ def _vertical_axis(ee: np.ndarray) -> np.ndarray:
     out = np.zeros(3)
     out[k] = 1.0
     return out
+
+
+def _rotation_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def _rotation_z(a: float) -> np.ndarray:

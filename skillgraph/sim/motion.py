@@ -309,14 +309,27 @@ def _ready_chain(world, arm: str, start: np.ndarray) -> list[np.ndarray]:
     return out
 
 
+def _raised_configs(world, arm: str, q: np.ndarray, heights=(0.08, 0.16)) -> list[np.ndarray]:
+    """``q`` with the hand carried straight up by each height, as it is oriented (continuation
+    IK; the heights it cannot reach are left out): roadmap nodes for a carry, since lifting
+    the held object clear first takes the elbow off whatever the hand came from."""
+    ee = world.model.frame_pose(q, world.profile.arms[arm].ee_frame)
+    out = []
+    for dz in heights:
+        up = _continue(world, arm, [_upright_target(ee[:3, 3] + [0, 0, dz], ee)], q)
+        if up is not None:
+            out.append(up)
+    return out
+
+
 def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks,
            via_goal: list[np.ndarray] = (), from_contact: bool = False,
            seed: int = 0) -> tuple[list[np.ndarray], list[str]]:
     """Collision-free joint-space waypoints from ``start`` to ``goal``.
 
     First the straight segment; then the shortest way over a small roadmap whose nodes are the
-    start, the profile's ready waypoints, ``via_goal`` (configurations above the goal, on the
-    line it is approached along) and the goal, with an edge wherever the straight segment is clear (checked lazily, memoised);
+    start, the profile's ready waypoints, ``via_goal`` (extra configurations: above the goal, on
+    the line it is approached along, or above the start) and the goal, with an edge wherever the straight segment is clear (checked lazily, memoised);
     then, within this motion's search budget, RRT-Connect. Returns (waypoints, problems);
     problems name what blocks the straight segment when every way fails. ``from_contact``: see
     :meth:`_Checks.path` (applies to the segments leaving the start).
@@ -355,9 +368,16 @@ def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks
     if checks.searches <= 0:
         return [], problems
     checks.searches -= 1
-    res = plan_path(world.model, checks.free, start, goal, list(world.profile.arms[arm].joints),
+    head = [start]
+    if from_contact and checks.config(start):
+        # the search cannot grow from a configuration in contact: leave it first, to the
+        # nearest roadmap node the arm reaches from there moving out of the contact
+        away = [q for q in nodes[1:-1] if not checks.config(q) and checks.segment(start, q, True)]
+        if away:
+            head = [start, min(away, key=lambda q: float(np.abs(q - start).max()))]
+    res = plan_path(world.model, checks.free, head[-1], goal, list(world.profile.arms[arm].joints),
                     seed=seed, max_iterations=600)
-    return (res.waypoints, []) if res.ok else ([], problems)
+    return (head[:-1] + res.waypoints, []) if res.ok else ([], problems)
 
 
 def _pose_target(pose: np.ndarray):
@@ -510,13 +530,17 @@ class DeliverMotion(MotionBehaviour):
         plan: dict[str, np.ndarray] = {}
         start = w.q_full()
         ee = w.profile.arms[arm].ee_frame
+        lifts = _raised_configs(w, arm, start)
 
         def check(arm_, frame, target, q_key):
             key_ee = w.model.frame_pose(q_key, ee)
             q_above = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, 0.06], key_ee)], q_key)
             if q_above is None:
                 return ["pose above the hand unreachable"]
-            route, problems = _route(w, arm, start, q_above, checks, from_contact=True)
+            # the human fingers reach toward the robot, under the elbow of an arm coming
+            # from the middle of the table: over them, from above
+            via = lifts + _raised_configs(w, arm, q_above, (0.06, 0.12))
+            route, problems = _route(w, arm, start, q_above, checks, via_goal=via, from_contact=True)
             if problems:
                 return problems
             q_back = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, 0.10], key_ee)], q_key)
@@ -554,6 +578,7 @@ class PlaceMotion(MotionBehaviour):
         plan: dict[str, list] = {}
         start = w.q_full()
         ee = w.profile.arms[arm].ee_frame
+        lifts = _raised_configs(w, arm, start)
 
         def check(arm_, frame, target, q_key):
             key_ee = w.model.frame_pose(q_key, ee)
@@ -572,7 +597,8 @@ class PlaceMotion(MotionBehaviour):
             problems = checks.config(q_open) or checks.path([q_open, q_back])
             if problems:
                 return problems
-            route, problems = _route(w, arm, start, q_above, checks, from_contact=True)
+            route, problems = _route(w, arm, start, q_above, checks, from_contact=True,
+                                     via_goal=lifts + _raised_configs(w, arm, q_above, (0.08,)))
             if problems:
                 return problems
             home = q_back.copy()

@@ -33,6 +33,14 @@ def test_joint_limit_is_named(model):
     assert "r_elbow" in str(v)
 
 
+def test_limit_tolerates_what_position_control_reads_back(model):
+    lo, hi = model.limits("r_elbow")
+    read_back = check_configuration(model, model.q_from_dict({"r_elbow": lo - 2e-5}))
+    assert ViolationKind.JOINT_LIMIT not in kinds(read_back)
+    past = check_configuration(model, model.q_from_dict({"r_elbow": lo - 0.01}))
+    assert ViolationKind.JOINT_LIMIT in kinds(past)
+
+
 def test_self_collision_arm_into_torso(model):
     q = model.q_from_dict({"r_shoulder_roll": 0.7, "r_elbow": 1.5, "r_shoulder_yaw": 1.2})
     f = check_configuration(model, q)

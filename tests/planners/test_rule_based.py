@@ -160,3 +160,32 @@ def test_only_a_thing_tall_enough_to_meet_the_hand_blocks_the_side(item, skill):
         assert (ApproachClear("fanta", "side") in world.state()) == (skill == "side_grasp")
     finally:
         world.close()
+
+
+def test_a_grasp_refused_for_one_arm_is_tried_with_the_other_and_passed_over():
+    """Re-planning after the right arm's grasp was refused: the left arm takes the object (it is
+    within the middle strip both reach), puts it down for the right, which takes it from there
+    with the same skill; the place names that grasp so its spot is chosen within its reach."""
+    from skillgraph.planning import Failure
+    from skillgraph.registry import load_robot
+    from skillgraph.graph import Invocation
+    from skillgraph.sim.world import SimWorld
+
+    world = SimWorld(load_robot("humanoid"), "bar", 1)  # the coke near the middle, y = 2 cm
+    try:
+        obs = world.observe()
+        first = RuleBasedPlanner().plan("Hand me the squashed Coke", obs, PlanningContext())
+        n0 = first.graph.nodes()[0]
+        assert (n0.skill, n0.params["arm"]) == ("lift_up", "right")
+        refused = Failure(node="n0", invocation=Invocation(skill="lift_up", params=n0.params),
+                          reason="lift_up of coke with the right arm is infeasible: unreachable")
+        again = RuleBasedPlanner().plan("Hand me the squashed Coke", obs,
+                                        PlanningContext(failed=[refused]))
+    finally:
+        world.close()
+    chain = [(n.skill, n.params.get("arm")) for n in again.graph.nodes()]
+    assert chain == [("lift_up", "left"), ("place", "left"), ("lift_up", "right"),
+                     ("deliver", "right")]
+    place = again.graph.nodes()[1]
+    assert place.params["then"] == "lift_up" and place.params["toward"] == "right"
+    assert any(t.step == "recover" for t in again.trace)

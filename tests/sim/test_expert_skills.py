@@ -42,7 +42,8 @@ def test_place_promises_a_graspable_object():
 
     g = SkillGraph()
     a = g.add("side_grasp", {"obj": "fanta", "arm": "left"})
-    b = g.add("place", {"obj": "fanta", "arm": "left", "toward": "right"}, after=[a])
+    b = g.add("place", {"obj": "fanta", "arm": "left", "toward": "right", "then": "side_grasp"},
+              after=[a])
     c = g.add("side_grasp", {"obj": "fanta", "arm": "right"}, after=[b])
     g.add("deliver", {"obj": "fanta", "arm": "right"}, after=[c])
     state = State({HandEmpty("left"), HandEmpty("right"), OnTable("fanta"), Upright("fanta"),
