@@ -27,6 +27,8 @@ class Seen(BaseModel):
     mask: np.ndarray
     foot_xy_m: tuple[float, float] | None = None  # where it stands on the table (see ``footprint``)
     height_m: float | None = None  # how tall it stands, measured with the footprint
+    straightness: float | None = None  # its outline's longest straight edge (see ``describe``)
+    depth_ratio: float | None = None  # its shadow's depth over its width (see ``describe``)
     foot_known: bool = False
 
     @property
@@ -37,15 +39,34 @@ class Seen(BaseModel):
 def footprint(s: Seen, obs) -> tuple[float, float] | None:
     """Where ``s`` stands on the table (m), measured on first use; None off the table."""
     if not s.foot_known:
-        s.foot_xy_m, s.height_m = (None, None) if s.recipient else _foot(s.mask, obs)
+        s.foot_xy_m, s.height_m, s.straightness, s.depth_ratio = (
+            (None, None, None, None) if s.recipient else _foot(s.mask, obs)
+        )
         s.foot_known = True
     return s.foot_xy_m
+
+
+def passed_over(s: Seen, c: ApproachConfig) -> bool:
+    """Is ``s`` low enough for the hand of a side grasp to pass over it (a tissue)?
+
+    The height is read at the far edge of a square base (``describe``), which is the top only for
+    a flat-topped slab: a dome, a ball or a crumpled can rises above that edge, and reads lower
+    than it stands. So only a thing that reads low *and* has a straight-edged outline (a sheet, a
+    slab) counts as low; a low reading with a rounded or ragged outline is not trusted.
+    """
+    return (
+        s.height_m is not None
+        and s.height_m < c.low_m
+        and s.straightness is not None
+        and s.straightness >= c.flat_straightness
+    )
 
 
 class LookConfig(BaseModel):
     unknown_min_saturation: int = 60  # coloured things; the table, floor and metal are grey
     unknown_min_value: int = 40
     unknown_margin_px: int = 4  # unknown regions start this far from every named colour
+    split_hue_deg: float = 30.0  # a hue jump this large splits an unknown region in two
     merge_gap_px: int = 6  # pieces of one colour this close are one object
     # objects with trim (a can's lid): their own colour may show as little as this share of the
     # smallest area, as long as with the trim they reach it (a can behind a block shows its lid)
@@ -112,11 +133,14 @@ def _merge_pieces(
     return out
 
 
-def _foot(mask: np.ndarray, obs) -> tuple[tuple[float, float] | None, float | None]:
+def _foot(mask: np.ndarray, obs):
+    """(foot xy, height, straightness, depth ratio) of a mask; Nones off the table."""
     if obs.camera_model is None or obs.table_z is None:
-        return None, None
+        return None, None, None, None
     desc = describe(mask, obs.camera_model, obs.table_z)
-    return (desc.foot_xy_m, desc.height_m) if desc.on_table else (None, None)
+    if not desc.on_table:
+        return None, None, None, None
+    return desc.foot_xy_m, desc.height_m, desc.straightness, desc.depth_ratio
 
 
 def _unknown(
@@ -128,6 +152,7 @@ def _unknown(
         k = 2 * c.unknown_margin_px + 1
         taken = cv2.dilate(taken, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
         coloured &= ~taken
+    coloured &= ~hue_edges(hsv, c.split_hue_deg)  # two touching things of different colours
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
     clean = cv2.morphologyEx(coloured.astype(np.uint8), cv2.MORPH_OPEN, kernel)
     n, labels, stats, _ = components(clean)
@@ -148,6 +173,33 @@ def _unknown(
             )
         )
     return out
+
+
+def hue_edges(hsv: np.ndarray, min_deg: float) -> np.ndarray:
+    """Pixels where the hue jumps by more than ``min_deg`` to the next pixel right or below: the
+    seam between two touching things of different colours (a ball seen just behind a block). One
+    object's shading changes its brightness, not its hue, so it has no such seam."""
+    h = hsv[..., 0].astype(np.int16)  # OpenCV hue: 0..179, two degrees a step
+    step = min_deg / 2.0
+    out = np.zeros(h.shape, bool)
+    for a, b, sl in ((h[:, 1:], h[:, :-1], np.s_[:, 1:]), (h[1:, :], h[:-1, :], np.s_[1:, :])):
+        d = np.abs(a - b)
+        out[sl] |= np.minimum(d, 180 - d) > step
+    return out
+
+
+def base_hidden(mask: np.ndarray, zone: np.ndarray | None) -> float:
+    """Share of the mask's columns whose lowest pixel lies in ``zone`` (next to something in front
+    of it): on a table seen from above, the lowest pixels are the base, unless they are hidden."""
+    if zone is None:
+        return 0.0
+    m = mask.astype(bool)
+    cols = np.flatnonzero(m.any(axis=0))
+    if len(cols) == 0:
+        return 0.0
+    rows = m.shape[0] - 1 - np.argmax(m[::-1, cols], axis=0)  # the lowest pixel of each column
+    below = np.minimum(rows + 2, m.shape[0] - 1)  # just under it: the occluder's edge
+    return float(np.mean(zone[below, cols] | zone[rows, cols]))
 
 
 def _box_gap(a, b) -> float:
@@ -185,7 +237,10 @@ class ApproachConfig(BaseModel):
     corridor_half_width_m: float = 0.07  # the hand's path from the robot side
     corridor_length_m: float = 0.16
     top_clearance_m: float = 0.05  # free radius a top-down grasp needs
-    low_m: float = 0.035  # lower than this, a thing in the corridor is passed over (a tissue)
+    # lower than this, a thing beside the target or in the corridor is passed over by a side grasp
+    # (a tissue): the hand closes at the target's mid-height, well above it
+    low_m: float = 0.035
+    flat_straightness: float = 0.85  # ... if its outline is straight-edged (see ``passed_over``)
     near_px: int = 250  # objects further than this in the image are not measured
 
 
@@ -193,7 +248,8 @@ def approaches(
     target: Seen, foot: tuple[float, float] | None, seen: list[Seen], c: ApproachConfig, obs
 ) -> tuple[bool, bool, str]:
     """(side clear, top clear, why): is anything within reach of the fingers beside the target
-    (standing at ``foot``), or in the corridor the hand comes along from the robot.
+    (standing at ``foot``), or in the corridor the hand comes along from the robot. A low, flat
+    thing (``passed_over``) blocks neither side test: the hand is above it; it still blocks the top.
     """
     if foot is None:
         return True, True, "no footprint on the table: approaches assumed clear"
@@ -210,9 +266,8 @@ def approaches(
         dist = float(np.linalg.norm(q))
         along = float(q @ toward_robot)
         across = abs(float(q[0] * toward_robot[1] - q[1] * toward_robot[0]))
-        low = s.height_m is not None and s.height_m < c.low_m
         in_corridor = 0 < along < c.corridor_length_m and across < c.corridor_half_width_m
-        if dist < c.side_clearance_m or (in_corridor and not low):
+        if (dist < c.side_clearance_m or in_corridor) and not passed_over(s, c):
             side_block.append(f"{s.name} {dist * 100:.0f} cm away")
         if dist < c.top_clearance_m:
             top_block.append(s.name)

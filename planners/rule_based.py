@@ -40,6 +40,7 @@ from skillgraph_planners.perceive import (
     LookConfig,
     Seen,
     approaches,
+    base_hidden,
     look,
     occluders,
 )
@@ -86,6 +87,16 @@ class RuleBasedConfig(BaseModel):
     # shape confidence factor for an object partly hidden by another (its cut edges are already
     # left out of the outline measures, so by default no further discount)
     occluded_confidence: float = 1.0
+    # a partly hidden object measured low (thin_flat or crushed): its name's typical shape decides
+    # between the two when that is one of them (see RuleBasedPlanner._low_shape_from_name)
+    hidden_low_shape_from_name: bool = True
+    hidden_low_shape_confidence: float = 0.9
+    # an object whose lowest visible edge lies mostly along something in front of it (a can
+    # behind a block shows only its top): its height and outline are not its own, so it takes its
+    # name's typical shape, unsure (a skill that does not depend on the shape wins the grasp; a
+    # cup behind a bottle is still something to pour into)
+    base_hidden_share: float = 0.5
+    base_hidden_confidence: float = 0.5
     # Ablation: False = semantic only (shape from the name, approaches assumed clear)
     geometry: bool = True
 
@@ -317,6 +328,21 @@ class RuleBasedPlanner(Planner):
                             "the object's own and were left out"
                         ],
                     )
+                    share = base_hidden(mask, zone)
+                    if share >= self.config.base_hidden_share:
+                        # its measures are not its own: the name's typical shape, unsure
+                        typical = target.entry.typical_shape if target.entry else verdict.shape
+                        verdict = verdict._replace(
+                            shape=typical,
+                            confidence=verdict.confidence * self.config.base_hidden_confidence,
+                            reasons=verdict.reasons
+                            + [
+                                f"its lowest edge ({share:.0%} of it) is the top of what stands "
+                                "in front: its base is hidden, so its height and outline are not "
+                                f"its own; by its name, an unsure {typical}"
+                            ],
+                        )
+                    verdict = self._low_shape_from_name(target, verdict)
             else:
                 shape = target.entry.typical_shape if target.entry else "unknown"
                 verdict = classify(desc)._replace(
@@ -339,6 +365,29 @@ class RuleBasedPlanner(Planner):
             )
         )
         return desc, verdict, mask
+
+    def _low_shape_from_name(self, target: Seen, verdict):
+        """A partly hidden object measured low: which low shape it is, from its name.
+
+        Behind something, an object's outline is mostly the edge of what stands in front, and its
+        nearest visible pixels are not its base, so neither the outline (straight sheet or ragged
+        crumple) nor the height tells a flat thing from a crushed one. The geometry still says it
+        is low (neither upright nor open); when the name's typical shape is one of the two low
+        shapes (a tissue: thin_flat), it decides between them. A name whose typical shape is not
+        low (a coke is a can, typically upright) changes nothing: the geometry saw it crushed.
+        """
+        low = ("thin_flat", "crushed")
+        typical = target.entry.typical_shape if target.entry else None
+        if not self.config.hidden_low_shape_from_name:
+            return verdict
+        if verdict.shape not in low or typical not in low:
+            return verdict
+        return verdict._replace(
+            shape=typical,
+            confidence=self.config.hidden_low_shape_confidence,
+            reasons=verdict.reasons
+            + [f"too hidden to tell a flat from a crushed outline: a {target.name} is {typical}"],
+        )
 
     def _fetch(
         self,

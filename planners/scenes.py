@@ -19,7 +19,10 @@ the true footprints (:func:`skillgraph.sim.predicates.read_state`), and so the s
     cup (an open container)       pour
     ============================  ===============================================
 
-"none" means no registered skill can do it; the right answer is then a refusal.
+"none" means no registered skill can do it; the right answer is then a refusal. A thing lower
+than ``Thresholds.low_m`` (3.5 cm: the folded tissue) never blocks a side approach, beside the
+object or in the corridor: the side grasp closes at the object's mid-height, above it
+(:func:`_side_passes_over_low`).
 
 Splits (by seed range; documented here and in planners/README.md):
     * ``train``: seeds 0 .. 99_999. Rules were tuned and in-context examples picked only here.
@@ -166,6 +169,34 @@ def _expected(kind_item: str, name: str, facts) -> tuple[str, str | None]:
     return cls, {"hand": "deliver", "cup": "pour"}[cls]
 
 
+def _side_passes_over_low(world, facts, th):
+    """The facts, with ``ApproachClear(x, "side")`` re-read so that a thing lower than ``th.low_m``
+    blocks no side grasp at all, beside the object as well as in the corridor.
+
+    Why: a side grasp closes the hand round the object at its mid-height (6 cm up a can), and
+    the hand comes in at that height; a thing under ``low_m`` (the folded tissue, 18 mm) is below
+    the hand wherever it lies. The live rule (``skillgraph.sim.predicates.approaches_at``) passes
+    over low things in the corridor only, so a tissue 9.7 cm in front of a can blocked its side
+    while one 10.1 cm in front did not, and one right behind it (hidden from the camera by the can)
+    blocked it too. The top approach is left as the live state reads it (a hand coming down next
+    to a tissue does land on it).
+    """
+    from skillgraph.predicates import ApproachClear, State
+    from skillgraph.sim.predicates import _GRASPABLE, _xyh, approaches_at
+
+    sc = world.scene
+    on_table = [n for n in sc.names() if sc.kind(n) in _GRASPABLE | {"obstacle"}]
+    xyh = {n: _xyh(world, n) for n in on_table}
+    out = {f for f in facts if not (isinstance(f, ApproachClear) and f.direction == "side")}
+    for n in on_table:
+        if sc.kind(n) not in _GRASPABLE:
+            continue
+        tall = [xyh[m] for m in on_table if m != n and xyh[m][2] >= th.low_m]
+        if approaches_at(xyh[n], tall, th)[0]:
+            out.add(ApproachClear(n, "side"))
+    return State(out)
+
+
 def render_labelled(seed: int, profile, min_pixels: int = 150) -> LabelledScene:
     """Build, settle and render the scene of ``seed`` and label its targets from the simulator."""
     from skillgraph.perception import PinholeCamera
@@ -196,7 +227,7 @@ def render_labelled(seed: int, profile, min_pixels: int = 150) -> LabelledScene:
             table_z=profile.workspace.table_height_m,
             camera_model=PinholeCamera(k.fx, k.fy, k.cx, k.cy, k.width_px, k.height_px, pose),
         )
-        facts = read_state(world, Thresholds())
+        facts = _side_passes_over_low(world, read_state(world, Thresholds()), Thresholds())
         items = {e.scene_name: e.item for e in spec.objects}
         masks = object_masks(frame, world.scene.bodies)
         targets = []

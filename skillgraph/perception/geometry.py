@@ -37,6 +37,10 @@ class Descriptors(NamedTuple):
     width_m: float
     height_m: float  # apparent thickness above the table
     on_table: bool  # the lowest mask pixels meet the table inside its plane
+    # how deep the mask's shadow on the table runs, over the base's width: about 1 or more for
+    # a thing seen whole (a square slab ~1, a tall one more); well under 1 when only a strip of
+    # it shows (the front of a mug whose top is dark), whose height reading is then no reading
+    depth_ratio: float = float("nan")
 
 
 def _largest(m: np.ndarray, contour: np.ndarray) -> np.ndarray:
@@ -86,16 +90,19 @@ def describe(mask: np.ndarray, camera: PinholeCamera | None = None,
             d = None
         if d is not None:
             n_def = int((d.reshape(-1, 4)[:, 3] / 256.0 > 0.08 * np.hypot(w, h)).sum())
-    foot, width_m, height_m, on_table = _nan3(), float("nan"), float("nan"), False
+    nan = float("nan")
+    foot, width_m, height_m, on_table, ratio = _nan3(), nan, nan, False, nan
     if camera is not None and table_z is not None:
-        foot, width_m, height_m, on_table = _metric(_largest(m, c), camera, table_z, (x0, y0))
+        foot, width_m, height_m, on_table, ratio = _metric(
+            _largest(m, c), camera, table_z, (x0, y0)
+        )
     return Descriptors(
         area_px=area, box=(x0 + x, y0 + y, x0 + x + w, y0 + y + h), aspect=h / max(w, 1),
         rect_size_px=(max(rw, rh), min(rw, rh)), rect_angle_deg=float(ang),
         ellipse_axes_px=ell, solidity=area / hull_area, extent=area / max(w * h, 1),
         circularity=4 * np.pi * area / perim**2, defects=n_def, corners=corners,
         straightness=straightness,
-        foot_xy_m=foot, width_m=width_m, height_m=height_m, on_table=on_table,
+        foot_xy_m=foot, width_m=width_m, height_m=height_m, on_table=on_table, depth_ratio=ratio,
     )
 
 
@@ -162,13 +169,13 @@ def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float, offset: tuple[
     v, u = np.nonzero(mask)
     u, v = u + offset[0], v + offset[1]
     if len(u) < 4:
-        return _nan3(), float("nan"), float("nan"), False
+        return _nan3(), float("nan"), float("nan"), False, float("nan")
     d = np.stack([(u + 0.5 - cam.cx) / cam.fx, (v + 0.5 - cam.cy) / cam.fy, np.ones(len(u))])
     d = cam.world_from_camera[:3, :3] @ d
     o = cam.origin
     ahead = d[2] < -1e-6
     if ahead.sum() < 4 or o[2] <= table_z:
-        return _nan3(), float("nan"), float("nan"), False
+        return _nan3(), float("nan"), float("nan"), False, float("nan")
     t = (table_z - o[2]) / d[2, ahead]
     pts = o[:2, None] + t * d[:2, ahead]
     view = np.median(pts, axis=1) - o[:2]
@@ -195,10 +202,84 @@ def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float, offset: tuple[
             break
         depth = width
     far_top = near + width
-    height = (o[2] - table_z) * (1.0 - far_top / far_hit) if far_hit > far_top else 0.0
+    ratio = (far_hit - near) / max(width, 1e-6)
+    cz = o[2] - table_z
+    if far_top >= far_hit - _SHALLOW_MARGIN_M * width and width >= _WIDE_M:
+        # The square base would reach (nearly) the far end of the shadow, leaving no room for any
+        # height: the base is shallower than it is wide (a wall, seen along or across its thin
+        # side). Read the height from the silhouette's sides instead (``_wall_base``).
+        shallow = _wall_base(pts, o[:2])
+        if shallow is not None:
+            k, base_xy, width = shallow
+            height = float(cz * (1.0 - 1.0 / k))
+            return (float(base_xy[0]), float(base_xy[1])), width, height, True, ratio
+    height = cz * (1.0 - far_top / far_hit) if far_hit > far_top else 0.0
     mid = across * (lo + hi) / 2  # lateral centre of the base
     centre = o[:2] + view * (near + width / 2) + (mid - across * (across @ o[:2]))
-    return (float(centre[0]), float(centre[1])), width, float(height), True
+    return (float(centre[0]), float(centre[1])), width, float(height), True, float(ratio)
+
+
+# a square base whose far edge comes within this share of its width of the shadow's far end leaves
+# too little room for the height: the base is taken to be shallower than wide (see ``_metric``)
+_SHALLOW_MARGIN_M = 0.05
+# narrower than this, a flat thing (a tissue) casts a shadow as deep as wide too; the sides' rays
+# cannot tell its few millimetres from noise, so the square-base reading stands
+_WIDE_M = 0.10
+_SIDE_BAND_M = 0.003  # the shadow's side: points within this (m) of its outermost ray
+_CELL_M = 0.004  # raster of the shadow on the table, to find the base inside it
+
+
+def _wall_base(pts: np.ndarray, c: np.ndarray):
+    """(k, base centre xy, base width) of an object with vertical sides from its shadow ``pts``
+    (2 x N, table plane) cast from the camera's foot point ``c``; None when it cannot be read.
+
+    Every point of the object at height z casts onto the table scaled about ``c`` by
+    k(z) = cz / (cz - z). The outermost rays of the shadow (its two sides, seen from ``c``) graze
+    the object's silhouette edges, which are vertical: along such a ray the shadow runs from the
+    edge's foot (distance r) to its top (k r), so k is the ratio of the two. With k known, the base
+    is the part of the shadow whose points, scaled by k, still fall in the shadow (the top is the
+    base scaled by k): its centre is the footprint.
+    """
+    rel = pts - c[:, None]
+    rho = np.hypot(rel[0], rel[1])
+    if len(rho) < 20 or rho.min() < 1e-3:
+        return None
+    ang = np.arctan2(rel[1], rel[0])
+    ang = ang - np.median(ang)
+    ang = (ang + np.pi) % (2 * np.pi) - np.pi
+    ks = []
+    for side in (ang.argmin(), ang.argmax()):
+        tol = _SIDE_BAND_M / max(rho[side], 1e-3)
+        sel = np.abs(ang - ang[side]) <= tol
+        if sel.sum() < 3:
+            continue
+        r = np.sort(rho[sel])
+        ks.append(_pct(r, 97) / max(_pct(r, 3), 1e-3))
+    if not ks:
+        return None
+    # a side whose ray runs along a face (not a vertical edge) reads the face's depth as height
+    # too: the smaller ratio is the edge's
+    k = float(np.clip(min(ks), 1.0, 5.0))
+    lo = pts.min(axis=1) - 2 * _CELL_M
+    shape = np.ceil((pts.max(axis=1) + 2 * _CELL_M - lo) / _CELL_M).astype(int) + 1
+    if shape.prod() > 250_000:
+        return None
+    grid = np.zeros((shape[1], shape[0]), np.uint8)
+    ij = ((pts - lo[:, None]) / _CELL_M).astype(int)
+    grid[ij[1], ij[0]] = 1
+    grid = cv2.morphologyEx(grid, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    top = ((c[:, None] + k * rel - lo[:, None]) / _CELL_M).astype(int)
+    inside = (top[0] >= 0) & (top[0] < shape[0]) & (top[1] >= 0) & (top[1] < shape[1])
+    base = np.zeros(len(rho), bool)
+    base[inside] = grid[top[1, inside], top[0, inside]] > 0
+    if base.sum() < 10:
+        return None
+    b = pts[:, base]
+    centre = b.mean(axis=1)
+    view = centre - c
+    view /= max(np.linalg.norm(view), 1e-9)
+    lat = np.sort(np.array([-view[1], view[0]]) @ b)
+    return k, centre, float(_pct(lat, 99) - _pct(lat, 1))
 
 
 def _pct(sorted_values: np.ndarray, q: float) -> float:
@@ -238,7 +319,10 @@ def classify(d: Descriptors, skin_like: bool = False, hollow: bool = False) -> S
     if h < 3.0 and d.straightness >= 0.85:
         r.append(f"low ({h:.1f} cm) with straight edges (longest edge {d.straightness:.2f} x the "
                  "square root of its area): a thin, flat object")
-        return ShapeVerdict("thin_flat", r, 0.9 if h < 1.5 else 0.7)
+        # sure when well inside both limits: a folded tissue (18 mm) reads up to ~2.5 cm, and a
+        # crushed can's rounded outline stays below 0.85 while a flat sheet's edges read >= 0.95
+        sure = h < 2.5 and d.straightness >= 0.92
+        return ShapeVerdict("thin_flat", r, 0.9 if sure else 0.7)
     if hollow and h < 14:
         r.append("an opening at the top: an open container")
         return ShapeVerdict("container", r, 0.8)

@@ -136,8 +136,8 @@ def table_neighbours(world, exclude: str) -> list[np.ndarray]:
 
 def approaches_at(p: np.ndarray, others: list[np.ndarray], th: Thresholds) -> tuple[bool, bool]:
     """(side clear, top clear) for an object at ``p`` (xy, m) among ``others`` (xy, or xy and
-    height): nothing within the clearances, nor, unless lower than ``th.low_m`` (a tissue the
-    hand passes over), in the corridor from ``p`` toward the robot base."""
+    height): nothing within the clearances nor in the corridor from ``p`` toward the robot base;
+    for the side, things lower than ``th.low_m`` (a tissue the hand passes over) do not count."""
     p = np.asarray(p, dtype=float)[:2]
     toward = -p / max(np.linalg.norm(p), 1e-9)
     side = top = True
@@ -148,7 +148,9 @@ def approaches_at(p: np.ndarray, others: list[np.ndarray], th: Thresholds) -> tu
         along = float(q @ toward)
         across = abs(float(q[0] * toward[1] - q[1] * toward[0]))
         in_corridor = 0 < along < th.corridor_length_m and across < th.corridor_half_width_m
-        if dist < th.side_clearance_m or (in_corridor and not low):
+        # a low thing (an 18 mm tissue) passes under the side grasp, which closes about 6 cm
+        # up the object: near it or in the corridor alike (the labelled scene set's rule)
+        if not low and (dist < th.side_clearance_m or in_corridor):
             side = False
         if dist < th.top_clearance_m:
             top = False

@@ -2,6 +2,7 @@
 
 import cv2
 import numpy as np
+import pytest
 
 from skillgraph.perception import ColourDetector, ColourModel, describe, fill_holes, opening
 
@@ -54,3 +55,74 @@ def test_speckles_inside_a_painted_region_belong_to_it():
     dets = ColourDetector().detect(rgb, red, "coke")
     assert len(dets) == 1 and dets[0].box == (40, 30, 100, 90)
     assert dets[0].mask[32:88, 42:98].all()  # no speck is left as a hole
+
+
+# --- metric geometry of boxes on the table, seen by a head camera (synthetic, no simulator) ------
+
+
+def _head_camera():
+    """640x480, 60 deg vertical field of view, 1.36 m up at x = 0.1, pitched 60 deg down (+x)."""
+    from skillgraph.perception import PinholeCamera
+
+    z = np.array([0.5, 0.0, -np.sqrt(3) / 2])  # optical axis
+    x = np.array([0.0, -1.0, 0.0])  # image right
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    pose[:3, 3] = (0.1, 0.0, 1.36)
+    return PinholeCamera.from_fov(640, 480, 60.0, pose)
+
+
+TABLE_Z = 0.75
+
+
+def _box_mask(cam, centre, size, yaw_deg):
+    """The silhouette of a box standing on the table: the hull of its projected corners."""
+    c, s = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
+    rot = np.array([[c, -s], [s, c]])
+    corners = []
+    for dx in (-0.5, 0.5):
+        for dy in (-0.5, 0.5):
+            xy = np.asarray(centre) + rot @ (np.array([dx, dy]) * size[:2])
+            for z in (TABLE_Z, TABLE_Z + size[2]):
+                corners.append([*xy, z])
+    uv = cam.project(np.array(corners))
+    m = np.zeros((cam.height, cam.width), np.uint8)
+    cv2.fillConvexPoly(m, cv2.convexHull(np.round(uv).astype(np.int32)), 1)
+    return m > 0
+
+
+@pytest.mark.parametrize("centre", [(0.40, -0.10), (0.30, 0.20)])
+@pytest.mark.parametrize("turn", [0.0, 15.0, 30.0])
+def test_a_low_wall_reads_its_height_and_stands_where_it_is(centre, turn):
+    """A wall 16 cm wide, 4 cm deep and 7 cm tall, its thin side toward the robot (turned by up to
+    30 deg): its shadow is shallower than wide, so the square-base reading put its foot ~6 cm too
+    far and read 0 cm; the sides' magnification reads it tall (not low) and where it stands."""
+    cam = _head_camera()
+    yaw = np.degrees(np.arctan2(centre[1], centre[0] - 0.1)) + turn
+    d = describe(_box_mask(cam, centre, np.array([0.04, 0.16, 0.07]), yaw), cam, TABLE_Z)
+    assert d.on_table
+    assert 0.05 < d.height_m < 0.11
+    assert np.hypot(d.foot_xy_m[0] - centre[0], d.foot_xy_m[1] - centre[1]) < 0.015
+
+
+def test_a_can_sized_box_and_a_tissue_keep_the_square_base_reading():
+    cam = _head_camera()
+    tall = describe(_box_mask(cam, (0.45, 0.05), np.array([0.066, 0.066, 0.122]), 0), cam, TABLE_Z)
+    flat = describe(_box_mask(cam, (0.45, 0.05), np.array([0.06, 0.06, 0.018]), 30), cam, TABLE_Z)
+    assert tall.height_m > 0.09 and flat.height_m < 0.03
+    assert flat.depth_ratio > 0.9 and tall.depth_ratio > 1.5  # seen whole: as deep as wide or more
+    for d in (tall, flat):
+        assert np.hypot(d.foot_xy_m[0] - 0.45, d.foot_xy_m[1] - 0.05) < 0.012
+
+
+def test_a_folded_tissue_reads_surely_flat():
+    """The tissue is 18 mm thick: read at 2 cm with straight edges it is surely thin and flat
+    (confident enough for top_pinch to outscore the shape-agnostic lift_up)."""
+    from skillgraph.perception import classify
+
+    cam = _head_camera()
+    d = describe(_box_mask(cam, (0.45, 0.05), np.array([0.06, 0.06, 0.018]), 30), cam, TABLE_Z)
+    verdict = classify(d._replace(height_m=0.02))
+    assert verdict.shape == "thin_flat" and verdict.confidence >= 0.9
+    ragged = classify(d._replace(height_m=0.02, straightness=0.87))
+    assert ragged.shape == "thin_flat" and ragged.confidence < 0.9

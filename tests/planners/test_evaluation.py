@@ -7,6 +7,8 @@ import pytest
 from skillgraph_planners.evaluation import evaluate_scene, make_planner, summarize
 from skillgraph_planners.scenes import SPLIT_SIZE, scene_for, split_seeds
 
+from skillgraph import ApproachClear
+
 pytestmark = pytest.mark.sim
 
 
@@ -53,3 +55,59 @@ def test_cli_eval_planner_json():
     assert r.exit_code == 0, r.output
     data = json.loads(r.output)
     assert data["split"] == "train" and data["seeds"] == [0, 1] and data["overall"]["targets"] > 0
+
+
+def _bar_with(item, gap_m):
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.scene import scene_spec
+    from skillgraph.sim.world import SimWorld
+
+    spec = scene_spec("bar").with_obstacle("fanta", gap_m=gap_m, item=item, name="blocker")
+    return SimWorld(load_robot("humanoid"), spec, 0)
+
+
+def test_a_low_wall_right_in_front_blocks_the_side_and_leaves_the_top():
+    """The 7 cm wall 1 cm in front of the Fanta: the planner reads it as tall and where it stands
+    (it used to read 0 cm tall, 6 cm too far: on the can, blocking its top too), so lift_up."""
+    from skillgraph_planners.rule_based import RuleBasedPlanner
+
+    from skillgraph import PlanningContext
+
+    world = _bar_with("obstacle", 0.01)
+    try:
+        state = world.state()
+        assert ApproachClear("fanta", "side") not in state
+        assert ApproachClear("fanta", "top") in state
+        plan = RuleBasedPlanner().plan("Pick up the fanta", world.observe(), PlanningContext())
+        assert [n.skill for n in plan.graph.nodes()] == ["lift_up"]
+    finally:
+        world.close()
+
+
+def test_the_label_passes_over_a_tissue_right_beside_the_can():
+    """A folded tissue (18 mm) 1 cm in front of the Fanta, inside the fingers' 10 cm radius: the
+    side grasp closes at 6 cm up the can, above it, so the label says side_grasp, as the planner
+    does (the live rule passes over low things in the corridor only: see
+    scenes._side_passes_over_low).
+    """
+    from skillgraph_planners.rule_based import RuleBasedPlanner
+    from skillgraph_planners.scenes import _side_passes_over_low
+
+    from skillgraph import PlanningContext
+    from skillgraph.sim.predicates import Thresholds
+
+    world = _bar_with("tissue", 0.01)
+    try:
+        facts = _side_passes_over_low(world, world.state(), Thresholds())
+        assert ApproachClear("fanta", "side") in facts
+        plan = RuleBasedPlanner().plan("Pick up the fanta", world.observe(), PlanningContext())
+        assert plan.graph.nodes()[0].skill == "side_grasp"
+    finally:
+        world.close()
+    world = _bar_with("box", 0.01)  # an 8 cm box there does block it, in the label too
+    try:
+        assert ApproachClear("fanta", "side") not in _side_passes_over_low(
+            world, world.state(), Thresholds()
+        )
+    finally:
+        world.close()

@@ -31,8 +31,9 @@ def test_approaches_at_geometry():
     # in the corridor but low (a 2 cm tissue): the hand passes over it; a can there blocks
     assert approaches_at(p, [np.array([0.33, 0.0, 0.02])], th) == (True, True)
     assert approaches_at(p, [np.array([0.33, 0.0, 0.12])], th) == (False, True)
-    # low but right beside it: the wrapping fingers still meet it
-    assert approaches_at(p, [np.array([0.45, 0.08, 0.02])], th) == (False, True)
+    # low and right beside it: the side grasp closes above it; from the top it is in the way
+    assert approaches_at(p, [np.array([0.45, 0.08, 0.02])], th) == (True, True)
+    assert approaches_at(p, [np.array([0.47, 0.01, 0.02])], th) == (True, False)
 
 
 def test_place_promises_a_graspable_object():
