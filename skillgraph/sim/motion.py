@@ -309,6 +309,14 @@ def _ready_chain(world, arm: str, start: np.ndarray) -> list[np.ndarray]:
     return out
 
 
+def _carry_speed(world, params) -> float:
+    """The share of the joint limits a held object is carried at: a fingertip grasp from above
+    (lift_up, top_pinch) holds less than a wrapped side grasp, and a fast carry shook a puck
+    out of the hand on its way to the human's."""
+    how = getattr(world, "grasped_with", {}).get(params.obj)  # a world may not record it
+    return 0.6 if how in (None, "side") else 0.35
+
+
 def _raised_configs(world, arm: str, q: np.ndarray, heights=(0.08, 0.16)) -> list[np.ndarray]:
     """``q`` with the hand carried straight up by each height, as it is oriented (continuation
     IK; the heights it cannot reach are left out): roadmap nodes for a carry, since lifting
@@ -505,6 +513,7 @@ class GraspMotion(MotionBehaviour):
         else:
             yield from self.hand_to(arm, posture, 0.8)
         yield from self.wait(0.3)
+        w.grasped_with[p.obj] = getattr(self.skill, "approach", "side")
         self.say(f"lifting the {p.obj}")
         yield from self.play("lift", [self.arm_dict(arm, plan["key"]), self.arm_dict(arm, plan["lift"])],
                              scale=0.5)
@@ -550,7 +559,8 @@ class DeliverMotion(MotionBehaviour):
         self.say("finding the handover pose")
         w.policy.key_pose(self.skill, p, w, check)
         self.say(f"carrying the {p.obj} to the hand")
-        yield from self.play("carry", [self.arm_dict(arm, q) for q in plan["route"]], scale=0.6)
+        yield from self.play("carry", [self.arm_dict(arm, q) for q in plan["route"]],
+                             scale=_carry_speed(self.world, self.params))
         self.say("lowering onto the palm")
         yield from self.play("lower", [self.arm_dict(arm, plan["route"][-1]), self.arm_dict(arm, plan["key"])],
                              scale=0.4)
@@ -616,7 +626,8 @@ class PlaceMotion(MotionBehaviour):
         w.policy.key_pose(self.skill, p, w, check)
         key, back = plan["key"][0], plan["back"][0]
         self.say(f"carrying the {p.obj}")
-        yield from self.play("carry", [self.arm_dict(arm, q) for q in plan["route"]], scale=0.6)
+        yield from self.play("carry", [self.arm_dict(arm, q) for q in plan["route"]],
+                             scale=_carry_speed(self.world, self.params))
         self.say(f"putting the {p.obj} down")
         yield from self.play("lower", [self.arm_dict(arm, plan["route"][-1]), self.arm_dict(arm, key)],
                              scale=0.3)

@@ -53,6 +53,8 @@ class SimWorld(World):
         self.scene: Scene = build_scene(self.client, scene, profile.workspace, seed)
         self.on_frame, self.record_every = on_frame, record_every
         self.control_steps = 0
+        # object -> the approach ("side"/"top") of the grasp that took it: how hard to carry it
+        self.grasped_with: dict[str, str] = {}
         self._model = None  # kinematics, built on first use
 
     # -- the World interface ----------------------------------------------------------------
