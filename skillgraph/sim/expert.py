@@ -273,18 +273,13 @@ class ExpertPolicy:
         if palm is None:
             raise InfeasibleError(f"deliver {params.obj}", [f"no {params.to!r} in the scene"])
         ee = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].ee_frame)
-        obj = np.array(world.scene.pose(params.obj).position)
-        corners = world.scene.box_corners(params.obj)
-        below = obj[2] - corners[:, 2].min()  # object centre above its lowest point
-        offset = ee[:3, 3] - obj  # keep the object where it sits in the hand
         palm_top = palm[:3, 3] + palm[:3, 2] * 0.012
+        holds = _holds(world, params.obj, ee)
         for dz in (0.015, 0.03, 0.05):
-            goal_obj = palm_top + np.array([0.0, 0.0, below + dz])
             for dx, dy in ((0, 0), (0.02, 0), (-0.02, 0), (0, 0.02), (0, -0.02)):
-                # keep the held object's axis as it is; the hand may turn about it
-                up = _vertical_axis(ee)
-                yield None, Target.axis_aligned(goal_obj + offset + np.array([dx, dy, 0.0]),
-                                                up, ee[:3, :3] @ up)
+                for offset, axis_local, axis_world, below in holds:
+                    goal_obj = palm_top + np.array([dx, dy, below + dz])
+                    yield None, Target.axis_aligned(goal_obj + offset, axis_local, axis_world)
 
     def place_candidates(self, skill, params, world):
         """Free spots for the held object, nearest the preferred one first: the middle of the
@@ -296,8 +291,6 @@ class ExpertPolicy:
         ws = world.profile.workspace
         ee = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].ee_frame)
         obj = np.array(world.scene.pose(params.obj).position)
-        below = obj[2] - world.scene.box_corners(params.obj)[:, 2].min()
-        offset = ee[:3, 3] - obj
         others = table_neighbours(world, params.obj)
         if params.region == "middle":
             # the strip both arms reach, centre first: toward the taker's side the giving arm
@@ -325,10 +318,11 @@ class ExpertPolicy:
             good = [p for p in spots[:40] if self.can_grasp_at(
                 world, then, params.toward, params.obj, p, free=(params.arm,))]
             spots = good + [p for p in spots if not any(p is g for g in good)]
-        up = _vertical_axis(ee)
+        holds = _holds(world, params.obj, ee)
         for p in spots:
-            goal = np.r_[p, ws.table_height_m + below + 0.008]  # let it drop the last 8 mm
-            yield None, Target.axis_aligned(goal + offset, up, ee[:3, :3] @ up)
+            for offset, axis_local, axis_world, below in holds:
+                goal = np.r_[p, ws.table_height_m + below + 0.008]  # let it drop the last 8 mm
+                yield None, Target.axis_aligned(goal + offset, axis_local, axis_world)
 
     def pour_candidates(self, skill, params, world):
         """Where to hold the bottle upright so that, once the motion has tilted it about the
@@ -381,6 +375,36 @@ def _most_common(reasons: list[str], n: int) -> list[str]:
         kinds.setdefault(r.split(" (")[0], []).append(r)
     ranked = sorted(kinds.values(), key=len, reverse=True)[:n]
     return [f"{rs[0]} (x{len(rs)})" if len(rs) > 1 else rs[0] for rs in ranked]
+
+
+def _holds(world, obj: str, ee: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float]]:
+    """How to hold ``obj`` (in the hand at ``ee``) when putting it down: (hand position minus
+    object centre, hand axis, the world direction to align it with, object centre above its
+    lowest point). First levelled: the hand turned about the object so that the object's most
+    vertical axis is vertical (a can held 20 deg off from above landed on its rim and toppled
+    off the human palm); then as it is held, in case the levelled hand is out of reach. The
+    hand may turn about the aligned axis either way."""
+    pose = world.scene.pose(obj)
+    centre = np.array(pose.position)
+    rot = quat_to_matrix(pose.orientation)
+    k = int(np.argmax(np.abs(rot[2])))
+    axis = rot[:, k] * np.sign(rot[2, k])
+    lo, hi = world.scene[obj].model.bounds_m
+    level = _rotation_between(axis, np.array([0.0, 0.0, 1.0]))
+    as_held = _vertical_axis(ee)
+    return [
+        (level @ (ee[:3, 3] - centre), ee[:3, :3].T @ axis, np.array([0.0, 0.0, 1.0]),
+         0.5 * (hi[k] - lo[k])),
+        (ee[:3, 3] - centre, as_held, ee[:3, :3] @ as_held,
+         centre[2] - world.scene.box_corners(obj)[:, 2].min()),
+    ]
+
+
+def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit vector ``a`` to unit vector ``b`` (not opposite)."""
+    v, c = np.cross(a, b), float(a @ b)
+    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + vx + vx @ vx / (1.0 + c)
 
 
 def _vertical_axis(ee: np.ndarray) -> np.ndarray:
