@@ -148,7 +148,9 @@ def _unknown(
 ) -> list[Seen]:
     coloured = (hsv[..., 1] >= c.unknown_min_saturation) & (hsv[..., 2] >= c.unknown_min_value)
     if known:
-        taken = np.logical_or.reduce(known).astype(np.uint8)
+        taken = np.zeros(hsv.shape[:2], np.uint8)
+        for m in known:  # in place: reducing the list would stack copies of every mask first
+            taken |= m.view(np.uint8) if m.dtype == bool else (m > 0).view(np.uint8)
         k = 2 * c.unknown_margin_px + 1
         taken = cv2.dilate(taken, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
         coloured &= ~taken
@@ -179,12 +181,12 @@ def hue_edges(hsv: np.ndarray, min_deg: float) -> np.ndarray:
     """Pixels where the hue jumps by more than ``min_deg`` to the next pixel right or below: the
     seam between two touching things of different colours (a ball seen just behind a block). One
     object's shading changes its brightness, not its hue, so it has no such seam."""
-    h = hsv[..., 0].astype(np.int16)  # OpenCV hue: 0..179, two degrees a step
+    h = np.ascontiguousarray(hsv[..., 0])  # OpenCV hue: 0..179, two degrees a step
     step = min_deg / 2.0
     out = np.zeros(h.shape, bool)
     for a, b, sl in ((h[:, 1:], h[:, :-1], np.s_[:, 1:]), (h[1:, :], h[:-1, :], np.s_[1:, :])):
-        d = np.abs(a - b)
-        out[sl] |= np.minimum(d, 180 - d) > step
+        d = cv2.absdiff(a, b)  # uint8, 0..179: the jump round the hue circle is min(d, 180 - d)
+        out[sl] |= (d > step) & (d < 180 - step)
     return out
 
 

@@ -173,16 +173,17 @@ def attach_trim(rgb: np.ndarray, bodies: list[Detection], trim: ColourModel,
     areas = [int(m.sum()) for m in body]
     frame_cap = 0.01 * rgb.shape[0] * rgb.shape[1]  # a lid is never 1% of the frame; a backdrop is
     for i in range(1, n):
-        comp = labels == i
-        area = stats[i, cv2.CC_STAT_AREA]
+        x, y, w, h, area = stats[i]
+        box = (slice(y, y + h), slice(x, x + w))  # the component's own box: the rest is not it
+        comp = labels[box] == i
         touching = [k for k, g in enumerate(grown)
-                    if area <= max(3 * areas[k], frame_cap) and (g & comp).any()]
+                    if area <= max(3 * areas[k], frame_cap) and (g[box] & comp).any()]
         if len(touching) == 1:
-            masks[touching[0]] |= comp
+            masks[touching[0]][box] |= comp
         elif touching:
-            nearest = np.argmin(np.stack([dist_to(k) for k in touching]), axis=0)
+            nearest = np.argmin(np.stack([dist_to(k)[box] for k in touching]), axis=0)
             for j, k in enumerate(touching):
-                masks[k] |= comp & (nearest == j)
+                masks[k][box] |= comp & (nearest == j)
     out = []
     for b, m in zip(bodies, masks, strict=True):
         m = fill_holes(m)

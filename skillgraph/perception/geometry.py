@@ -90,17 +90,19 @@ def describe(mask: np.ndarray, camera: PinholeCamera | None = None,
             d = None
         if d is not None:
             n_def = int((d.reshape(-1, 4)[:, 3] / 256.0 > 0.08 * np.hypot(w, h)).sum())
+    circ = 4 * np.pi * area / perim**2
     nan = float("nan")
     foot, width_m, height_m, on_table, ratio = _nan3(), nan, nan, False, nan
     if camera is not None and table_z is not None:
+        round_outline = circ >= _ROUND_CIRCULARITY and ell[1] >= _ROUND_ELLIPSE * ell[0] > 0
         foot, width_m, height_m, on_table, ratio = _metric(
-            _largest(m, c), camera, table_z, (x0, y0)
+            _largest(m, c), camera, table_z, (x0, y0), round_outline
         )
     return Descriptors(
         area_px=area, box=(x0 + x, y0 + y, x0 + x + w, y0 + y + h), aspect=h / max(w, 1),
         rect_size_px=(max(rw, rh), min(rw, rh)), rect_angle_deg=float(ang),
         ellipse_axes_px=ell, solidity=area / hull_area, extent=area / max(w * h, 1),
-        circularity=4 * np.pi * area / perim**2, defects=n_def, corners=corners,
+        circularity=circ, defects=n_def, corners=corners,
         straightness=straightness,
         foot_xy_m=foot, width_m=width_m, height_m=height_m, on_table=on_table, depth_ratio=ratio,
     )
@@ -156,7 +158,8 @@ def opening(rgb: np.ndarray, mask: np.ndarray, min_share: float = 0.15,
     return True, f"a bright rim encloses {share:.0%} of it, {contrast:.0f} levels darker: an opening"
 
 
-def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float, offset: tuple[int, int] = (0, 0)):
+def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float, offset: tuple[int, int] = (0, 0),
+            round_outline: bool = False):
     """Footprint, width and height above the table from the mask's "shadow" on the table plane.
 
     Every mask pixel is cast onto the table plane along its ray. A flat object's shadow is its
@@ -214,9 +217,98 @@ def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float, offset: tuple[
             height = float(cz * (1.0 - 1.0 / k))
             return (float(base_xy[0]), float(base_xy[1])), width, height, True, ratio
     height = cz * (1.0 - far_top / far_hit) if far_hit > far_top else 0.0
-    mid = across * (lo + hi) / 2  # lateral centre of the base
-    centre = o[:2] + view * (near + width / 2) + (mid - across * (across @ o[:2]))
+    if round_outline and height < _BALL_MAX_READ_M:
+        centre = _sphere_centre(pts, o[:2], view, cz)
+    else:
+        # the base lies within a few widths of the nearest point: look only there (see below)
+        bound = near + 3 * width + 0.01
+        nearby = order[:np.searchsorted(dep_s, bound, side="right")]
+        centre = _base_centre(pts, o[:2], view, nearby, bound)
     return (float(centre[0]), float(centre[1])), width, float(height), True, float(ratio)
+
+
+# A ball: its outline in the image is a circle (a can's, a cup's are not, seen from above at an
+# angle), and its shadow, a short ellipse, reads low (the square-base height is far below its top)
+_ROUND_CIRCULARITY = 0.895
+_ROUND_ELLIPSE = 0.93  # minor over major axis of the outline's ellipse
+_BALL_MAX_READ_M = 0.03
+
+
+def _sphere_centre(pts: np.ndarray, c: np.ndarray, view: np.ndarray, cz: float) -> np.ndarray:
+    """Where a ball touching the table stands, from its shadow ``pts`` (2 x N) cast from the
+    camera's foot ``c`` at height ``cz`` above the table.
+
+    A ball of radius r touches the table under its centre; its shadow does not start r in front of
+    that point, as a can's base does, but only r tan(a/2) (a: the ray's angle below the horizon),
+    and ends r cot(b/2) behind it (b: the far ray's angle). The far end is read (the near one is
+    the first to be hidden, by whatever stands in front), and r from the shadow's bearing width:
+    the ball's sides, r either side of its centre, bound it.
+    """
+    rel = pts - c[:, None]
+    rho = np.sort(np.hypot(rel[0], rel[1]))
+    ang = np.sort(np.arctan2(view[0] * rel[1] - view[1] * rel[0], view @ rel))
+    far = _pct(rho, 99.5)
+    lo, hi = _pct(ang, 1), _pct(ang, 99)
+    cot_half = 1.0 / np.tan(np.arctan2(cz, far) / 2)
+    rc = far
+    for _ in range(20):
+        rc = far - (hi - lo) * rc / 2 * cot_half
+    a = (lo + hi) / 2
+    d = _turned(view, a)
+    return c + d * rc
+
+
+def _turned(v: np.ndarray, a: float) -> np.ndarray:
+    """Unit vector ``v`` turned by ``a`` radians (counter-clockwise)."""
+    return np.array([v[0] * np.cos(a) - v[1] * np.sin(a), v[1] * np.cos(a) + v[0] * np.sin(a)])
+
+
+_NEAR_PCT = 0.02  # the base's nearest point: this percentile of the shadow's ray distances
+
+
+def _base_centre(pts: np.ndarray, c: np.ndarray, view: np.ndarray, within: np.ndarray | None = None,
+                 bound: float = np.inf) -> np.ndarray:
+    """Centre (xy) of the base of the shadow ``pts`` (2 x N) cast from the camera's foot ``c``.
+
+    Rays fan out from ``c``: a vertical side casts its shadow along one bearing, so measured in a
+    fixed across-direction the shadow of a round can's sides widens with distance and the base
+    reads too wide, hence its centre too far. Here the base is measured in bearings (scaled by
+    the distance to the base's middle) and ray distances: the nearest band as deep as it is wide,
+    its centre half its width beyond its nearest point. The nearest point is a low percentile:
+    a round base's front is a sliver, so a coarse percentile lands behind it (a square's does not).
+    """
+    n = pts.shape[1]
+    rel = pts - c[:, None]
+    if within is not None and len(within) < n:
+        # only the points nearer than ``within`` along the view can lie within that ray distance
+        # (a ray distance is never shorter): the band below needs no others, as long as it stays
+        # inside; percentiles keep their rank among all ``n``
+        sub = rel[:, within]
+    else:
+        sub, within = rel, None
+    rho = np.hypot(sub[0], sub[1])
+    ang = np.arctan2(view[0] * sub[1] - view[1] * sub[0], view @ sub)  # bearing from the view
+    order = np.argsort(rho)
+    rho_s, ang_s = rho[order], ang[order]
+    pos = (n - 1) * _NEAR_PCT / 100.0
+    if within is not None and (int(pos) + 1 >= len(rho_s) or rho_s[int(pos) + 1] > bound):
+        return _base_centre(pts, c, view)
+    near = _pct_at(rho_s, pos)
+    depth, lo, hi = 0.005, 0.0, 0.0
+    for _ in range(60):
+        if within is not None and near + depth > bound:
+            return _base_centre(pts, c, view)
+        band = ang_s[:np.searchsorted(rho_s, near + depth, side="right")]
+        if len(band) > 3:
+            b = np.sort(band)
+            lo, hi = _pct(b, 1), _pct(b, 99)
+        width = float(hi - lo) * (near + depth / 2)
+        if width <= depth + 1e-4:
+            break
+        depth = width
+    a = (lo + hi) / 2
+    d = _turned(view, a)
+    return c + d * (near + width / 2)
 
 
 # a square base whose far edge comes within this share of its width of the shadow's far end leaves
@@ -284,7 +376,11 @@ def _wall_base(pts: np.ndarray, c: np.ndarray):
 
 def _pct(sorted_values: np.ndarray, q: float) -> float:
     """Percentile ``q`` of already sorted values (linear interpolation, as numpy's default)."""
-    pos = (len(sorted_values) - 1) * q / 100.0
+    return _pct_at(sorted_values, (len(sorted_values) - 1) * q / 100.0)
+
+
+def _pct_at(sorted_values: np.ndarray, pos: float) -> float:
+    """The value at fractional rank ``pos`` of already sorted values (linear interpolation)."""
     i = int(pos)
     j = min(i + 1, len(sorted_values) - 1)
     return float(sorted_values[i] + (sorted_values[j] - sorted_values[i]) * (pos - i))

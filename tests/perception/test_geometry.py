@@ -126,3 +126,71 @@ def test_a_folded_tissue_reads_surely_flat():
     assert verdict.shape == "thin_flat" and verdict.confidence >= 0.9
     ragged = classify(d._replace(height_m=0.02, straightness=0.87))
     assert ragged.shape == "thin_flat" and ragged.confidence < 0.9
+
+
+def _hull_mask(cam, points):
+    uv = cam.project(np.asarray(points))
+    m = np.zeros((cam.height, cam.width), np.uint8)
+    cv2.fillConvexPoly(m, cv2.convexHull(np.round(uv).astype(np.int32)), 1)
+    return m > 0
+
+
+def _ball_mask(cam, centre, r):
+    """The silhouette of a ball of radius ``r`` resting on the table at ``centre``."""
+    u, v = np.meshgrid(np.linspace(0, np.pi, 40), np.linspace(0, 2 * np.pi, 80))
+    pts = np.stack([np.sin(u) * np.cos(v), np.sin(u) * np.sin(v), np.cos(u)], -1).reshape(-1, 3)
+    return _hull_mask(cam, np.array([*centre, TABLE_Z + r]) + r * pts)
+
+
+def _can_mask(cam, centre, r, h):
+    """The silhouette of an upright cylinder (a can) standing on the table at ``centre``."""
+    a = np.linspace(0, 2 * np.pi, 120, endpoint=False)
+    ring = np.stack([centre[0] + r * np.cos(a), centre[1] + r * np.sin(a)], -1)
+    return _hull_mask(cam, [[*p, z] for p in ring for z in (TABLE_Z, TABLE_Z + h)])
+
+
+@pytest.mark.parametrize("centre", [(0.40, -0.10), (0.45, 0.05), (0.30, 0.20)])
+def test_a_ball_stands_where_it_touches_the_table(centre):
+    """A ball's shadow starts only r tan(a/2) in front of where it touches the table (a can's base
+    starts r in front): read as a square base it stood ~1.5 cm too far from the camera, enough to
+    read a ball 9 cm behind a can as clear of its 10 cm side clearance."""
+    cam = _head_camera()
+    d = describe(_ball_mask(cam, centre, 0.035), cam, TABLE_Z)
+    assert d.on_table
+    assert np.hypot(d.foot_xy_m[0] - centre[0], d.foot_xy_m[1] - centre[1]) < 0.005
+
+
+@pytest.mark.parametrize("centre", [(0.40, -0.10), (0.45, 0.05), (0.30, 0.20)])
+def test_a_round_base_is_not_read_too_far(centre):
+    """A can's round front is a sliver: a coarse percentile of the shadow's depth lands behind it,
+    and the rays' fan widens the shadow of its sides; both put the foot too far."""
+    cam = _head_camera()
+    d = describe(_can_mask(cam, centre, 0.033, 0.122), cam, TABLE_Z)
+    assert d.on_table and d.height_m > 0.09  # still a tall thing, not a ball
+    assert np.hypot(d.foot_xy_m[0] - centre[0], d.foot_xy_m[1] - centre[1]) < 0.004
+
+
+def test_trim_goes_to_the_body_it_touches_and_is_split_between_two():
+    """A can's lid joins its body; a trim strip touching two bodies is split by nearness; a trim
+    region far larger than the bodies (the backdrop) joins neither."""
+    from skillgraph.perception import Detection, attach_trim
+
+    rgb = np.full((120, 200, 3), 20, np.uint8)
+    silver = ColourModel(name="silver", ranges=[((0, 0, 150), (179, 40, 255))])
+    a = np.zeros((120, 200), bool)
+    a[40:80, 20:50] = True
+    b = np.zeros_like(a)
+    b[40:80, 70:90] = True
+    rgb[a | b] = (200, 10, 10)
+    rgb[30:40, 20:50] = 200  # a lid on top of a
+    rgb[60:64, 50:70] = 200  # a strip between a and b
+    rgb[80:120, 60:200] = 200  # a backdrop right under b, larger than it thrice
+    bodies = [Detection("x", (20, 40, 50, 80), 1.0, a), Detection("y", (70, 40, 90, 80), 1.0, b)]
+    out = attach_trim(rgb, bodies, silver)
+    assert out[0].mask[30:40, 20:50].all() and not out[1].mask[30:40].any()
+    assert out[0].box == (20, 30, 60, 80)  # lid and half the strip
+    strip = np.zeros_like(a)
+    strip[60:64, 50:70] = True
+    assert (out[0].mask | out[1].mask)[strip].all()
+    assert out[0].mask[60:64, 50:59].all() and out[1].mask[60:64, 61:70].all()
+    assert not (out[0].mask | out[1].mask)[80:].any() and out[1].box == (60, 40, 90, 80)

@@ -97,3 +97,26 @@ def test_a_hidden_low_thing_takes_the_low_shape_its_name_has():
     fanta = _seen("fanta", (0.45, 0.0), 0.01, entry=ENTRY["fanta"])  # a can's top above a wall
     kept = planner._low_shape_from_name(fanta, ShapeVerdict("thin_flat", [], 0.45))
     assert kept.confidence == 0.45
+
+
+def test_hue_edges_wrap_round_the_hue_circle():
+    """A jump counts by the shorter way round the hue circle (OpenCV: 0..179): red at 2 next to red
+    at 176 is no seam; orange next to teal is. Same answer as the signed-integer reference."""
+    import numpy as np
+
+    from skillgraph_planners.perceive import hue_edges
+
+    rng = np.random.default_rng(0)
+    hsv = rng.integers(0, 180, (40, 50, 3)).astype(np.uint8)
+    h = hsv[..., 0].astype(np.int16)
+    ref = np.zeros(h.shape, bool)
+    for a, b, sl in ((h[:, 1:], h[:, :-1], np.s_[:, 1:]), (h[1:, :], h[:-1, :], np.s_[1:, :])):
+        d = np.abs(a - b)
+        ref[sl] |= np.minimum(d, 180 - d) > 15
+    assert (hue_edges(hsv, 30.0) == ref).all()
+    wrap = np.zeros((4, 4, 3), np.uint8)
+    wrap[..., 0] = 2
+    wrap[:, 2:, 0] = 176  # 6 hue steps apart the short way: 12 degrees
+    assert not hue_edges(wrap, 30.0).any()
+    wrap[:, 2:, 0] = 90  # teal next to red
+    assert hue_edges(wrap, 30.0)[:, 2].all()
