@@ -22,6 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from skillgraph.errors import InfeasibleError
+from skillgraph.predicates import Delivered
 from skillgraph.registry import Registry
 from skillgraph.skill import Skill, SkillParams
 from skillgraph.world import Behaviour, Status
@@ -535,6 +536,10 @@ class DeliverMotion(MotionBehaviour):
     def run(self):
         w, p = self.world, self.params
         arm = p.arm
+        # whatever the hand was given before, its owner has taken by now
+        for fact in w.state():
+            if isinstance(fact, Delivered) and fact.obj != p.obj:
+                w.take(fact.obj, fact.to)
         checks = _Checks(w, touch=(p.obj,), skip=(p.obj,))
         plan: dict[str, np.ndarray] = {}
         start = w.q_full()

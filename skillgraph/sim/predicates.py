@@ -58,10 +58,11 @@ def read_state(world, th: Thresholds) -> State:
     table_z = sc.table_height_m
     facts: set[Predicate] = set()
     held: dict[str, str] = {}
+    taken = getattr(world, "taken", {})  # delivered and taken away by the recipient
     for arm, spec in world.profile.arms.items():
         links = world.profile.hands[spec.hand].contact_links or None
         for name in sc.names():
-            if sc.kind(name) not in _GRASPABLE:
+            if sc.kind(name) not in _GRASPABLE or name in taken:
                 continue
             body = sc.body(name)
             touching = robot.contacts_with(body, links)
@@ -76,6 +77,9 @@ def read_state(world, th: Thresholds) -> State:
     human = world.human_hand()
     for name in sc.names():
         kind = sc.kind(name)
+        if name in taken:
+            facts.add(Delivered(name, taken[name]))
+            continue
         facts.add(Present(name))
         facts.add(ShapeIs(name, TRUE_SHAPE.get(kind, "unknown")))
         if kind not in _GRASPABLE:
@@ -106,7 +110,8 @@ def read_state(world, th: Thresholds) -> State:
 def _approaches(world, th: Thresholds) -> set[Predicate]:
     """ApproachClear from the true footprints, with the same geometry the planner uses."""
     sc = world.scene
-    on_table = [n for n in sc.names() if sc.kind(n) in _GRASPABLE | {"obstacle"}]
+    taken = getattr(world, "taken", {})
+    on_table = [n for n in sc.names() if sc.kind(n) in _GRASPABLE | {"obstacle"} and n not in taken]
     xy = {n: _xyh(world, n) for n in on_table}
     out: set[Predicate] = set()
     for n in on_table:

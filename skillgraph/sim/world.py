@@ -55,6 +55,7 @@ class SimWorld(World):
         self.control_steps = 0
         # object -> the approach ("side"/"top") of the grasp that took it: how hard to carry it
         self.grasped_with: dict[str, str] = {}
+        self.taken: dict[str, str] = {}  # object -> the recipient who took it away (delivered)
         self._model = None  # kinematics, built on first use
 
     # -- the World interface ----------------------------------------------------------------
@@ -101,6 +102,14 @@ class SimWorld(World):
         if spec.mount_frame == "world":
             return mounted_pose(np.eye(4), spec)
         return mounted_pose(self.model.frame_pose(self.q_full(), spec.mount_frame), spec)
+
+    def take(self, obj: str, by: str) -> None:
+        """The recipient takes a delivered ``obj`` away (before the next delivery to the same
+        hand: the simulated hand is static, and a can left on its palm blocked the tissue
+        asked for after it). It leaves the scene's reach and stays Delivered."""
+        self.taken[obj] = by
+        far = (5.0 + len(self.taken), 5.0, 0.1)  # on the floor, out of view and reach
+        self.client.resetBasePositionAndOrientation(self.scene.body(obj), far, (0, 0, 0, 1))
 
     def human_hand(self) -> str | None:
         hands = self.scene.names("hand")

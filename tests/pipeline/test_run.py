@@ -69,3 +69,15 @@ def test_seeded_run_delivers_the_fanta(tmp_path):
     assert (out / "run.gif").is_file() and (out / "report.json").is_file()
     assert sorted(p.name for p in out.iterdir()) == [
         "frames", "graph.png", "observation.png", "plan.json", "report.json", "run.gif"]
+
+
+@pytest.mark.slow
+def test_two_deliveries_in_order_both_end_delivered():
+    """Seed 0: the Fanta to the hand, which takes it, then the tissue to the same hand."""
+    r = sg("run", "Give me the Fanta and then a tissue", "--seed", "0", "--json")
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    result = json.loads(r.stdout)
+    nodes = [n["invocation"].split("(")[0] for n in result["report"]["nodes"]]
+    assert nodes == ["side_grasp", "deliver", "top_pinch", "deliver"]
+    final = result["report"]["final_state"]
+    assert "Delivered(fanta, hand)" in final and "Delivered(tissue, hand)" in final
