@@ -194,14 +194,21 @@ def bench_speed(repeats: int = 5, robot: str = "humanoid") -> list[dict]:
             ts.append(time.perf_counter() - t)
         return float(np.median(ts))
 
-    world = SimWorld(profile, "bar", 0)
     planner = planners.get("rule_based")()
+    plans = []
+    for seed in range(1, 10):  # planning time depends on the scene: the median over several
+        w = SimWorld(profile, "bar", seed)
+        obs = w.observe()
+        plans.append(timed(lambda obs=obs: planner.plan("I want Fanta", obs, PlanningContext())))
+        w.close()
+    world = SimWorld(profile, "bar", 0)
     obs = world.observe()
-    plan_s = timed(lambda: planner.plan("I want Fanta", obs, PlanningContext()))
+    plans.append(timed(lambda: planner.plan("I want Fanta", obs, PlanningContext())))
+    plan_s = float(np.median(plans))
     render_s = timed(lambda: world.observe())
     render_small = timed(lambda: world.observe((320, 240)))
-    rows.append({"stage": "plan (rule-based, 640x480)", "seconds": plan_s, "baseline": "render 640x480",
-                 "baseline_s": render_s})
+    rows.append({"stage": "plan 'I want Fanta' (rule-based, 640x480, 10 bar scenes)", "seconds": plan_s,
+                 "baseline": "render 640x480", "baseline_s": render_s})
     rows.append({"stage": "render 320x240", "seconds": render_small, "baseline": "render 640x480",
                  "baseline_s": render_s})
     model = world.model
