@@ -5,8 +5,10 @@ must not overlap the training seeds recorded in the checkpoint), one trial:
 
 * **Acc_s** (skill selection): the planner (rule-based by default) reads the scene's rendered
   head-camera frame and the request (``I want <object>``, or ``Pour water into the cup``); it
-  counts when the skills it chooses for the object start with the case's chain (``side_grasp``
-  for the fanta: the grasp it picks; ``side_grasp, deliver`` for a delivery).
+  counts when the skills it chooses for the object start with the chain the case runs in this
+  scene (:func:`scene_chain`: ``side_grasp`` for the fanta, the grasp it picks; ``side_grasp,
+  deliver`` for a delivery, or ``side_grasp, place, side_grasp, deliver`` where the object is on
+  the other side from the recipient and is passed over to the other hand, as the planner does).
 * **Acc_t** (execution): the case's chain runs on the scene, the skill under test with the
   ``rasnet`` policy proposing its key pose from the frame (the motion still checks and smooths
   it), the prerequisites before it with the scripted expert; it counts when the executor
@@ -112,6 +114,14 @@ def instruction_for(case: Case) -> str:
     return "Pour water into the cup" if "pour" in case.chain else f"I want {case.obj}"
 
 
+def scene_chain(graph) -> list[str]:
+    """List the skills the case's graph runs in this scene, in order (``bench.case_graph``).
+
+    The case's chain, with the pass to the other hand where the recipient is on the other side.
+    """
+    return [graph.node(n).skill for n in graph.order()]
+
+
 def _selection(case: Case, world, profile, planner) -> tuple[list[str], str]:
     """Return the planner's skills for the case's object on the frame, or why it failed."""
     from skillgraph.errors import SkillGraphError
@@ -145,7 +155,7 @@ def run_eval_trial(case: Case, seed: int, profile, policy, planner) -> TrialResu
             return TrialResult(case.obj, seed, True, [], False, False, False, str(e), "",
                                time.perf_counter() - t0)
         planned, plan_reason = _selection(case, world, profile, planner)
-        chain = list(case.chain)
+        chain = scene_chain(graph)
         selected = planned[:len(chain)] == chain
         if not selected and not plan_reason:
             plan_reason = f"planned {', '.join(planned) or 'nothing'} for the {case.obj}"

@@ -4,7 +4,8 @@
 ``demos`` episodes by seed, and runs :func:`skillgraph.policy.train` (validation split, early
 stopping, loss curve, resumable state) into ``checkpoints/<robot>/<checkpoint name>`` (or
 ``out_dir``), where the ``rasnet`` policy finds it. The checkpoint records the dataset's hash,
-the demonstration count, the dataset folder and the seeds trained on.
+the demonstration count, the dataset folder (relative to the working directory when under it,
+:func:`dataset_source`) and the seeds trained on.
 """
 
 from __future__ import annotations
@@ -69,6 +70,20 @@ def _check_out(out: Path, overwrite: bool) -> None:
         raise CheckpointError(f"{out} holds files but no checkpoint; name another --out folder")
     if not overwrite:
         raise CheckpointError(f"a checkpoint exists at {out}; pass --overwrite to replace it")
+
+
+def dataset_source(data: str | Path) -> str:
+    """Return the dataset folder as a checkpoint records it: relative to the working directory.
+
+    ``demos/humanoid/side_grasp`` for a dataset under the working directory (where ``skillgraph
+    collect`` writes), so a shipped checkpoint does not embed the path of the machine it was
+    trained on; the absolute path, POSIX style, for a dataset elsewhere.
+    """
+    path = Path(data).resolve()
+    try:
+        return path.relative_to(Path.cwd().resolve()).as_posix() or "."
+    except ValueError:
+        return path.as_posix()
 
 
 def with_regions(d: Demos, kind: str, grounding=None) -> Demos:
@@ -157,6 +172,6 @@ def train_skill(skill: str, robot: str = "humanoid", data_dir: str | Path | None
     result = train(d.dataset, cfg, out, robot=profile.name, skill=skill,
                    joint_names=d.joint_names, train_config=tcfg, resume=resume,
                    progress=progress,
-                   provenance={"source": str(data.resolve()), "seeds": d.seeds},
+                   provenance={"source": dataset_source(data), "seeds": d.seeds},
                    mirrored_arms=mirrored)
     return result, d

@@ -10,7 +10,8 @@ puts the predicted joints of the arm the skill runs on into the current configur
 the motion check that configuration (the motion fills its plan from the check). When the check
 refuses a side grasp, ``search="yaw"`` (the default) tries the same grasp turned about the
 predicted object's axis and raised or lowered a little, as the demonstrator does, and takes
-the first the check accepts (``_turned``). A refused check raises
+the first the check accepts (``_turned``); a grasp from above is turned about the vertical
+through its grasp point and only raised. A refused check raises
 :class:`~skillgraph.errors.InfeasibleError` with the check's reasons; a missing or mismatched
 checkpoint raises :class:`~skillgraph.errors.CheckpointError`. It never falls back to another
 policy or a default pose for a learned skill; a skill declared with ``checkpoint = None`` (a
@@ -97,6 +98,9 @@ class RASNetSimPolicy:
     #: the check refuses the proposal (the demonstrator's steps, ``ExpertPolicy.side_poses``)
     YAW_STEPS_DEG = (0, -15, 15, -30, 30, -45, 45)
     HEIGHT_STEPS_M = (0.0, 0.015, -0.012)
+    # a grasp from above: only up (most refused lift_up proposals had the thumb tip a few mm in
+    # the table); the turn is about the vertical through the grasp point above the object
+    HEIGHT_STEPS_TOP_M = (0.0, 0.006, 0.012)
 
     def __init__(self, checkpoints: dict | None = None, gmm_mode: str | None = None,
                  search: str = "yaw"):
@@ -206,8 +210,11 @@ class RASNetSimPolicy:
             q[world.model.index(j)] = v
         problems = check(arm, None, None, q)
         turned = (0.0, 0.0)
-        if problems and self.search == "yaw" and getattr(skill, "approach", None) == "side":
-            for deg, dz, q_alt in self._turned(world, arm, joints, q):
+        approach = getattr(skill, "approach", None)
+        if problems and self.search == "yaw" and approach in ("side", "top"):
+            frame = world.profile.arms[arm].grasp(skill.name, approach).frame
+            heights = self.HEIGHT_STEPS_M if approach == "side" else self.HEIGHT_STEPS_TOP_M
+            for deg, dz, q_alt in self._turned(world, arm, joints, q, frame, heights):
                 if not check(arm, None, None, q_alt):
                     problems, turned = [], (deg, dz)
                     q_arm = np.array([q_alt[world.model.index(j)] for j in joints])
@@ -220,7 +227,8 @@ class RASNetSimPolicy:
                                               "yaw_turned_deg": turned[0],
                                               "raised_m": turned[1]})
 
-    def _turned(self, world, arm: str, joints: list[str], q: np.ndarray):
+    def _turned(self, world, arm: str, joints: list[str], q: np.ndarray, frame: str | None = None,
+                heights=HEIGHT_STEPS_M):
         """Yield ``(deg, dz, q)``: the proposal turned about the vertical through its grasp point.
 
         Also raised or lowered a little, as the demonstrator does when the arm is at its limits.
@@ -234,12 +242,13 @@ class RASNetSimPolicy:
         """
         from skillgraph.kinematics.ik import ArmIK, Target
 
-        if arm not in self._ik:
-            self._ik[arm] = ArmIK(world.model, arm)
-        ik = self._ik[arm]
-        pose = world.model.frame_pose(q, world.profile.arms[arm].ee_frame)
+        frame = frame or world.profile.arms[arm].ee_frame
+        if (arm, frame) not in self._ik:
+            self._ik[(arm, frame)] = ArmIK(world.model, arm, frame=frame)
+        ik = self._ik[(arm, frame)]
+        pose = world.model.frame_pose(q, frame)
         for deg in self.YAW_STEPS_DEG:
-            for dz in self.HEIGHT_STEPS_M:
+            for dz in heights:
                 if deg == 0 and dz == 0.0:
                     continue          # the proposal itself, already refused
                 a = np.radians(deg)

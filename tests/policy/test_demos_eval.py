@@ -66,3 +66,25 @@ def test_rates():
     assert fanta.acc_s == 0.75 and fanta.acc_t == pytest.approx(2 / 3)
     assert fanta.acc == pytest.approx(0.5) and fanta.top_failure == "slipped"
     assert (sprite.acc_s, sprite.acc_t, sprite.acc) == (1.0, 1.0, 1.0)
+
+
+def test_selection_is_scored_against_the_chain_the_scene_runs():
+    """Score Acc_s against the pass over where the scene needs one.
+
+    A delivery whose object is on the other side from the recipient is passed over (place,
+    then the other hand's grasp), as the planner plans it; Acc_s compares with that chain.
+    """
+    from skillgraph.demos.evaluation import scene_chain
+    from skillgraph.graph import SkillGraph
+
+    g = SkillGraph()
+    a = g.add("side_grasp", {"obj": "fanta", "arm": "left"})
+    b = g.add("place", {"obj": "fanta", "arm": "left", "region": "middle", "toward": "right",
+                        "approach": "side", "then": "side_grasp"}, after=[a])
+    c = g.add("side_grasp", {"obj": "fanta", "arm": "right"}, after=[b])
+    g.add("deliver", {"obj": "fanta", "arm": "right"}, after=[c])
+    assert scene_chain(g) == ["side_grasp", "place", "side_grasp", "deliver"]
+    plain = SkillGraph()
+    plain.add("deliver", {"obj": "fanta", "arm": "right"},
+              after=[plain.add("side_grasp", {"obj": "fanta", "arm": "right"})])
+    assert scene_chain(plain) == ["side_grasp", "deliver"]

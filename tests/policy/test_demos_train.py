@@ -38,9 +38,26 @@ def test_train_lowers_the_loss_and_saves_a_loadable_checkpoint(data, trained):
     assert policy.joint_names == d.joint_names and len(d.joint_names) == 12
     info = policy.meta.dataset
     assert info.n_samples == 8 and info.seeds == d.seeds == [0, 1, 2, 3, 4, 6, 7, 8]
-    assert info.source == str(data.resolve()) and info.hash.startswith("sha256:")
+    # a dataset outside the working directory: its absolute path
+    assert info.source == data.resolve().as_posix() and info.hash.startswith("sha256:")
     assert policy.predict(d.dataset.frames[0]).a_star.shape == (12,)
     assert (out / "loss_curve.png").is_file() and not out.with_name(out.name + ".state").exists()
+
+
+def test_a_dataset_under_the_working_directory_is_recorded_relative_to_it(data, tmp_path,
+                                                                         monkeypatch):
+    from skillgraph.demos.training import dataset_source
+
+    monkeypatch.chdir(data.parent)
+    rel = data.name
+    assert dataset_source(data) == dataset_source(rel) == rel
+    assert dataset_source(data / "episodes") == f"{rel}/episodes"
+    assert dataset_source(data.parent) == "."
+    assert dataset_source(tmp_path) == tmp_path.resolve().as_posix()  # elsewhere: absolute
+    out = tmp_path / "ck"
+    fit(rel, out, demos=4, epochs=1)
+    source = load_checkpoint(out).meta.dataset.source
+    assert source == rel and not source.startswith("/")
 
 
 def test_existing_files_are_never_replaced_silently(data, trained, tmp_path):

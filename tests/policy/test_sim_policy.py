@@ -177,3 +177,35 @@ def test_other_arms_are_known_and_the_target_is_grounded(monkeypatch):
     with pytest.raises(InfeasibleError, match="nothing orange"):
         RASNetSimPolicy({"side_grasp": policy}).key_pose(
             skills.get("side_grasp"), params("left"), FakeWorld(), Check())
+
+
+@pytest.mark.sim
+def test_a_refused_top_grasp_is_turned_about_the_vertical_and_raised():
+    """The search round a grasp from above keeps its grasp point's line: each alternative is
+    the proposal's pinch frame turned about the vertical through it and raised, never lowered."""
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.world import SimWorld
+
+    world = SimWorld(load_robot("humanoid"), "bar", 0)
+    try:
+        arm = "right"
+        spec = world.profile.arms[arm]
+        frame = spec.grasp("top_pinch", "top").frame
+        q = world.q_full()
+        for j, v in zip(spec.joints, spec.ready[-1], strict=True):
+            q[world.model.index(j)] = v
+        before = world.model.frame_pose(q, frame)
+        policy = RASNetSimPolicy({"top_pinch": make_policy()})
+        seen = 0
+        for deg, dz, q_alt in policy._turned(world, arm, list(spec.joints), q, frame,
+                                             RASNetSimPolicy.HEIGHT_STEPS_TOP_M):
+            after = world.model.frame_pose(q_alt, frame)
+            assert dz >= 0.0
+            np.testing.assert_allclose(after[:3, 3], before[:3, 3] + [0, 0, dz], atol=2e-3)
+            a = np.radians(deg)
+            rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+            np.testing.assert_allclose(after[:3, :3], rz @ before[:3, :3], atol=0.02)
+            seen += 1
+        assert seen >= 5
+    finally:
+        world.close()
