@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -134,7 +135,7 @@ class ExpertPolicy:
         hand = world.profile.hands[world.profile.arms[arm].hand]
         preshape = skill.preshape if skill.preshape in hand.postures else "open"
         back = GraspMotion.approaches_m[-1]
-        params = type("At", (), {"obj": obj, "arm": arm})
+        params = SimpleNamespace(obj=obj, arm=arm)
         for n, (frame, pose) in enumerate(self.grasp_candidates(skill, params, world, at=at)):
             if n >= tries:
                 return False
@@ -306,7 +307,8 @@ class ExpertPolicy:
         spots = [p for p in spots if approaches_at(p, others, world.thresholds)[need]]
         # and nothing where the object's own footprint lands (the top clearance is a centre
         # distance: a tissue 4.6 cm from a can's centre was put down leaning on it)
-        spots = [p for p in spots if _footprint_clear(world, params.obj, p)]
+        clear = _footprint_test(world, params.obj)
+        spots = [p for p in spots if clear(p)]
         spots.sort(key=lambda p: float(np.linalg.norm(p - want)))
         corners = world.scene.box_corners(params.obj)
         height = corners[:, 2].max() - corners[:, 2].min()
@@ -349,9 +351,10 @@ class ExpertPolicy:
                         yield None, _pose(r @ ee[:3, :3], np.r_[xy, height])
 
 
-def _footprint_clear(world, obj: str, at: np.ndarray, gap_m: float = 0.01) -> bool:
-    """Whether ``obj`` stood at ``at`` (xy) keeps ``gap_m`` from everything else on the table
-    (footprints as circles round their axis-aligned bounds; the human hand hovers, water flows)."""
+def _footprint_test(world, obj: str, gap_m: float = 0.01):
+    """``clear(at)``: whether ``obj`` stood at ``at`` (xy) keeps ``gap_m`` from everything else
+    on the table (footprints as circles round their axis-aligned bounds; the human hand hovers,
+    water flows). The others' footprints are read once, for all the spots tested."""
     sc = world.scene
 
     def radius(name: str) -> float:
@@ -359,12 +362,17 @@ def _footprint_clear(world, obj: str, at: np.ndarray, gap_m: float = 0.01) -> bo
         return 0.5 * max(hi[0] - lo[0], hi[1] - lo[1])
 
     mine = radius(obj)
-    for n in sc.names():
-        if n == obj or sc.kind(n) in ("hand", "water"):
-            continue
-        if np.linalg.norm(np.asarray(sc.pose(n).position[:2]) - at) < mine + radius(n) + gap_m:
-            return False
-    return True
+    others = [(np.asarray(sc.pose(n).position[:2]), mine + radius(n) + gap_m) for n in sc.names()
+              if n != obj and sc.kind(n) not in ("hand", "water")]
+
+    def clear(at: np.ndarray) -> bool:
+        return all(np.linalg.norm(xy - at) >= need for xy, need in others)
+
+    return clear
+
+
+def _footprint_clear(world, obj: str, at: np.ndarray, gap_m: float = 0.01) -> bool:
+    return _footprint_test(world, obj, gap_m)(at)
 
 
 def _most_common(reasons: list[str], n: int) -> list[str]:
