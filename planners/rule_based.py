@@ -16,8 +16,8 @@ Steps, each recorded in the plan's trace (and timed in ``plan.timings``):
    ones become the node's alternatives;
 8. the goal: a skill whose declared effects reach it (``Delivered`` for a delivery, ``Poured``
    for a pour, then ``OnTable`` to put the bottle back down), found by regression over the
-   registered skills; "put X in Y" is refused with what was planned, since no skill (and no
-   predicate) puts an object into a container;
+   registered skills; ``Inside`` for "put X in Y" (the container grounded and its opening seen
+   first; refused with what was planned when no registered skill has that effect);
 9. ``graph``: grasp -> goal, per target, in the order asked.
 
 ``RuleBasedConfig(geometry=False)`` is the semantic-only ablation (the paper's Table 1 baseline):
@@ -53,6 +53,7 @@ from skillgraph import (
     Delivered,
     HandEmpty,
     Holding,
+    Inside,
     ObjectNotFoundError,
     OnTable,
     Percept,
@@ -80,6 +81,7 @@ class RuleBasedConfig(BaseModel):
     corridor_length_m: float = 0.16
     top_clearance_m: float = 0.05
     shared_reach_m: float = 0.10  # |y| of the middle strip both arms reach
+    fit_share: float = 0.6  # a thing put into a container is at most this share of its opening
     # Perception
     segmenter: Literal["colour", "grabcut"] = "colour"  # the target's mask: its colour region, or
     # GrabCut seeded by it
@@ -172,6 +174,9 @@ class RuleBasedPlanner(Planner):
         prev: str | None = None
         targets: list[str] = []
         planned: list[str] = []
+        into = None
+        if request.goal == "put":  # the container first: without it there is nothing to plan
+            into = self._container(request, seen, observation, context, trace, clock, percepts)
         for phrase in request.targets:
             with clock.stage("ground"):
                 found = self._ground(phrase, seen, context, trace, every=request.every)
@@ -180,6 +185,9 @@ class RuleBasedPlanner(Planner):
                 targets.append(obj)
                 if request.goal == "deliver" and Delivered(obj, request.recipient) in context.state:
                     trace.append(TraceStep(step="skip", detail=f"{obj} was already delivered"))
+                    continue
+                if into is not None and Inside(obj, into[0]) in context.state:
+                    trace.append(TraceStep(step="skip", detail=f"{obj} is already in the {into[0]}"))
                     continue
                 hand = next((s for s in seen if s.recipient), None)
                 if request.goal == "deliver" and hand is None:
@@ -211,6 +219,11 @@ class RuleBasedPlanner(Planner):
                         State({Present(hand.name)}),
                         trace,
                     )
+                elif request.goal == "put":
+                    name, facts, opening_m = into
+                    self._fits(target, observation, name, opening_m, planned)
+                    prev = self._goal(g, prev, Inside(obj, name), obj, arm, {"into": name},
+                                      facts, trace, so_far=planned)
                 elif request.goal == "pour":
                     prev = self._pour(
                         g,
@@ -225,8 +238,6 @@ class RuleBasedPlanner(Planner):
                         clock,
                         percepts,
                     )
-        if request.goal == "put":
-            self._put(request, seen, context, trace, planned)
         if len(g) == 0:
             raise PlanningError(f"nothing left to do for {instruction!r}: it is already done")
         trace.append(TraceStep(step="graph", detail=repr(g)))
@@ -511,8 +522,10 @@ class RuleBasedPlanner(Planner):
         extra: dict,
         facts: State,
         trace: list[TraceStep],
+        so_far: list[str] = (),
     ) -> str:
-        """Add the node of a registered skill whose effects give ``goal`` (regression)."""
+        """Add the node of a registered skill whose effects give ``goal`` (regression);
+        ``so_far``: what was planned before, for the refusal's message."""
         facts = State([*facts, Holding(arm, obj)])
         tried = []
         for name in skills.names():
@@ -539,6 +552,7 @@ class RuleBasedPlanner(Planner):
             )
         raise PlanningError(
             f"no registered skill can make {goal} true" + (f": {'; '.join(tried)}" if tried else "")
+            + (f"; planned so far: {', '.join(so_far)}" if so_far else "")
         )
 
     def _pour(self, g, prev, obj, arm, request, seen, obs, context, trace, clock, percepts) -> str:
@@ -568,30 +582,32 @@ class RuleBasedPlanner(Planner):
                 f"the {arm} hand after pouring")))
             return prev
 
-    def _put(self, request, seen, context, trace, planned: list[str]) -> None:
-        """ "Put X in Y": Y must be in view, and a registered skill must put things into it.
-
-        No predicate says "X is in Y", so no registered skill can have that effect: the request is
-        refused with what was found and planned, and with the skills that only put things down.
-        """
+    def _container(self, request, seen, obs, context, trace, clock, percepts):
+        """ "Put X in Y": ground Y and read its shape; (its name, the facts a skill putting
+        things into it may rely on). Y must be in view: a container nowhere to be seen is
+        refused before anything is planned."""
         visible = sorted({s.name for s in seen if s.entry is not None})
         meant = {e.name for e in match(request.into or "", self.vocabulary)}
-        so_far = "planned so far: " + ", ".join(planned)
         if not any(s.name in meant for s in seen):
-            raise ObjectNotFoundError(request.into or "container", visible, note=so_far)
-        placers = []
-        for name in skills.names():
-            skill = skills.get(name)
-            try:
-                p = skill.params({"obj": "x", "arm": "right"})
-            except SkillGraphError:
-                continue
-            if OnTable("x") in skill.effects(p).add:
-                placers.append(name)
-        raise PlanningError(
-            f"no registered skill puts an object into the {request.into}"
-            + (f" ({', '.join(placers)} only puts things down on the table)" if placers else "")
-            + f"; {so_far}")
+            raise ObjectNotFoundError(request.into or "container", visible)
+        with clock.stage("ground"):
+            into = self._ground(request.into, seen, context, trace)[0]
+        desc, verdict, mask = self._percept(into, obs, trace, clock, seen)
+        percepts[into.name] = Percept(into.name, into.box, mask, verdict.shape)
+        facts = State({Present(into.name), ShapeIs(into.name, verdict.shape)})
+        return into.name, facts, desc.width_m if desc.on_table else float("nan")
+
+    def _fits(self, target: Seen, obs, into: str, opening_m: float, planned: list[str]) -> None:
+        """Refuse to put a thing into a container whose opening it does not clear with room to
+        spare (a can into a cup): both widths measured on the table plane."""
+        if obs.camera_model is None or obs.table_z is None or not opening_m > 0:
+            return  # nothing measured: the skill's own check decides
+        d = describe(target.mask, obs.camera_model, obs.table_z)
+        if d.on_table and d.width_m > self.config.fit_share * opening_m:
+            raise PlanningError(
+                f"the {target.name} ({d.width_m * 100:.1f} cm wide) does not fit into the {into} "
+                f"(opening {opening_m * 100:.1f} cm; it needs {self.config.fit_share:.0%} of it at "
+                "most)" + (f"; planned so far: {', '.join(planned)}" if planned else ""))
 
     # -- helpers -------------------------------------------------------------------------------------
 

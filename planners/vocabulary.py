@@ -39,6 +39,8 @@ SKIN = _c("skin", ((5, 60, 120), (18, 150, 255)))
 # water) are not it.
 LIGHT_BLUE = _c("light blue", ((99, 75, 90), (111, 140, 255)))
 TEAL = _c("teal", ((86, 170, 40), (98, 255, 255)))
+# Lime plastic (a waste bin): between the yellow box (H 27) and the green can (H 65).
+LIME = _c("lime", ((33, 150, 60), (43, 255, 255)))
 
 VOCABULARY: list[Entry] = [
     Entry(name="fanta", aliases=["fanta", "orange soda", "orange can", "orange drink"], category="can",
@@ -52,6 +54,9 @@ VOCABULARY: list[Entry] = [
     Entry(name="bottle", aliases=["bottle", "water bottle", "water"], category="bottle",
           colour=LIGHT_BLUE, typical_shape="cylindrical"),
     Entry(name="cup", aliases=["cup", "glass", "tumbler"], category="container", colour=TEAL,
+          typical_shape="container"),
+    Entry(name="bin", aliases=["bin", "trash", "trash can", "rubbish bin", "waste bin", "wastebasket",
+                               "bucket", "basket"], category="container", colour=LIME,
           typical_shape="container"),
     Entry(name="hand", aliases=["hand", "human hand", "my hand"], category="hand", colour=SKIN,
           recipient=True, typical_shape="hand"),

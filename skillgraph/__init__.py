@@ -35,6 +35,7 @@ from skillgraph.predicates import (
     Delivered,
     HandEmpty,
     Holding,
+    Inside,
     Lifted,
     Not,
     OnTable,

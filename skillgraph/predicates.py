@@ -140,6 +140,14 @@ class Poured(Predicate):
 
 
 @dataclasses.dataclass(frozen=True)
+class Inside(Predicate):
+    """``obj`` rests inside the open container ``container`` (a can dropped in a bin)."""
+
+    obj: str
+    container: str
+
+
+@dataclasses.dataclass(frozen=True)
 class Present(Predicate):
     """``obj`` is in the scene (recipients too: the human hand is present when held out)."""
 

@@ -1,4 +1,5 @@
-"""Place: put a held object down upright on a free spot of the table and let go.
+"""Place: put a held object down upright on a free spot of the table and let go; put in: let it
+drop into an open container.
 
 Not one of the paper's five skills: it is how a long-horizon plan passes an object from one
 hand to the other (the left arm cannot reach a recipient on the robot's right, so it puts the
@@ -15,8 +16,11 @@ from skillgraph import (
     Effects,
     HandEmpty,
     Holding,
+    Inside,
     Lifted,
     OnTable,
+    Present,
+    ShapeIs,
     Skill,
     SkillParams,
     Upright,
@@ -48,4 +52,30 @@ class Place(Skill):
         return Effects(
             add=[OnTable(p.obj), Upright(p.obj), HandEmpty(p.arm), ApproachClear(p.obj, p.approach)],
             delete=[Holding(p.arm, p.obj), Lifted(p.obj)],
+        )
+
+
+class PutInParams(SkillParams):
+    obj: str
+    into: str  # the open container (a bin)
+    arm: Arm = "right"
+
+
+class PutIn(Skill):
+    """Not one of the paper's five either: "Put all the cans in the bin" needs a skill whose effect
+    is ``Inside``. The hand holds the object over the container's opening and lets go."""
+
+    name = "put_in"
+    description = "Carry the held object over an open container and let it drop in."
+    Params = PutInParams
+    motion = "drop"
+    checkpoint = None  # scripted, like place
+
+    def preconditions(self, p: PutInParams):
+        return [Holding(p.arm, p.obj), Present(p.into), ShapeIs(p.into, "container")]
+
+    def effects(self, p: PutInParams):
+        return Effects(
+            add=[Inside(p.obj, p.into), HandEmpty(p.arm)],
+            delete=[Holding(p.arm, p.obj), Lifted(p.obj), OnTable(p.obj)],
         )

@@ -5,12 +5,13 @@ from __future__ import annotations
 import dataclasses
 
 from skillgraph.errors import UnknownNameError
-from skillgraph.sim.containers import Bottle, Cup, Mug
+from skillgraph.sim.containers import Bin, Bottle, Cup, Mug
 from skillgraph.sim.hand import HumanHand
 from skillgraph.sim.objects import (
     BLUE,
     GREEN,
     LIGHT_BLUE,
+    LIME,
     MAGENTA,
     ORANGE,
     PURPLE,
@@ -50,6 +51,7 @@ CATALOG: dict[str, SimObject] = {
         WaterDrop(name="water", colour=WATER_BLUE),
         Block(name="box", colour=YELLOW, extents_m=(0.06, 0.06, 0.08)),
         Mug(name="mug", colour=PURPLE),
+        Bin(name="bin", colour=LIME),
         Ball(name="ball", colour=MAGENTA),
         # A low wall (7 cm): it blocks a side grasp (a hand at a can's mid-height) and leaves the top
         # free. At 16 cm, taller than the cans, it blocked every approach: no hand reaches over

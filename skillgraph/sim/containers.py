@@ -135,6 +135,21 @@ class Cup(Container):
 
 
 @dataclass(frozen=True, kw_only=True)
+class Bin(Cup):
+    """A wide, slightly tapered waste bin: a can dropped from a few cm above its rim lands inside
+    (the opening is 2.7 can diameters across, and deep enough that a can falling onto one
+    already lying in it does not tip out). Heavy, so a falling can does not push it."""
+
+    kind: str = "bin"
+    mass_kg: float = 0.8
+    wall_m: float = 0.004
+    ring_boxes: int = 24
+    bottom_radius_m: float = 0.075
+    top_radius_m: float = 0.090
+    cup_height_m: float = 0.120
+
+
+@dataclass(frozen=True, kw_only=True)
 class Bottle(Container):
     """An open bottle (for pouring from): a body, a conical shoulder and a neck, no cap."""
 

@@ -326,6 +326,41 @@ class ExpertPolicy:
                 goal = np.r_[p, ws.table_height_m + below + 0.008]  # let it drop the last 8 mm
                 yield None, Target.axis_aligned(goal + offset, axis_local, axis_world)
 
+    def drop_candidates(self, skill, params, world):
+        """The held object upright over the open container, its bottom a little above the rim,
+        over the part of the floor farthest from what is already in it (a can dropped onto one
+        standing inside stays on top of it, above the rim): spots on two rings, the outer one
+        just clear of the wall, in 30 deg steps, the freest first; into an empty container,
+        against the wall on the arm's side first."""
+        from skillgraph.predicates import Inside
+        from skillgraph.sim.containers import Container
+
+        c = world.scene[params.into].model
+        if not isinstance(c, Container):
+            raise InfeasibleError(f"put {params.obj} into {params.into}",
+                                  [f"{params.into!r} is not an open container"])
+        ee = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].ee_frame)
+        centre = np.array(world.scene.pose(params.into).position)
+        rim = world.scene.box_corners(params.into)[:, 2].max()
+        lo, hi = (np.array(b) for b in world.scene[params.obj].model.bounds_m)
+        room = c.cavity_m.radius_m - 0.5 * float(max(hi[:2] - lo[:2]))  # off-centre it still fits
+        spots = [f * max(room, 0.0) * np.array([math.cos(a), math.sin(a)]) for f in (0.95, 0.5)
+                 for a in np.radians(np.arange(0, 360, 30))] + [np.zeros(2)]
+        inside = [np.array(world.scene.pose(p.obj).position[:2]) - centre[:2]
+                  for p in world.state() if isinstance(p, Inside) and p.container == params.into]
+        if inside:
+            spots.sort(key=lambda s: -min(float(np.linalg.norm(s - q)) for q in inside))
+        else:  # against the wall on the arm's side: the rest of the floor stays free for more
+            arm_xy = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].joints[0])[:2, 3]
+            spots.sort(key=lambda s: (round(-float(np.linalg.norm(s)), 3),
+                                      float(np.linalg.norm(centre[:2] + s - arm_xy))))
+        holds = _holds(world, params.obj, ee)
+        for above in (0.03, 0.06):
+            for off in spots[:12]:
+                for offset, axis_local, axis_world, below in holds:
+                    goal = np.r_[centre[:2] + off, rim + below + above]
+                    yield None, Target.axis_aligned(goal + offset, axis_local, axis_world)
+
     def pour_candidates(self, skill, params, world):
         """Where to hold the bottle upright so that, once the motion has tilted it about the
         fingers' axis (a turn about the grasp point), its mouth is a few cm above the cup's

@@ -647,6 +647,64 @@ class PlaceMotion(MotionBehaviour):
         return Status.SUCCESS
 
 
+class DropMotion(MotionBehaviour):
+    """Carry the held object over an open container, open the hand there, draw it up and take
+    the arm home (out of the way of the other arm, which may bring the next object)."""
+
+    retreat_m = 0.08
+
+    def run(self):
+        w, p = self.world, self.params
+        arm = p.arm
+        # the container is an obstacle like the others: the hand and the held object's way in
+        # passes above its rim (the candidates hold the object's bottom clear of it)
+        checks = _Checks(w, touch=(p.obj,), skip=(p.obj,))
+        plan: dict[str, list] = {}
+        start = w.q_full()
+        ee = w.profile.arms[arm].ee_frame
+        lifts = _raised_configs(w, arm, start)
+
+        def check(arm_, frame, target, q_key):
+            key_ee = w.model.frame_pose(q_key, ee)
+            q_open = _with_posture(w, q_key, arm, "open")
+            problems = checks.config(q_open)
+            if problems:
+                return problems
+            q_back = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, self.retreat_m], key_ee)],
+                               q_open)
+            if q_back is None:
+                return ["withdrawal above the container unreachable"]
+            route, problems = _route(w, arm, start, q_key, checks, from_contact=True,
+                                     via_goal=lifts + _raised_configs(w, arm, q_key, (0.06, 0.12)))
+            if problems:
+                return problems
+            home = q_back.copy()
+            idx = w.model.indices(w.profile.arms[arm].joints)
+            home[idx] = w.model.home_q()[idx]
+            way_home, problems = _route(w, arm, q_back, home, _Checks(w, skip=(p.obj,)))
+            if problems:
+                return ["no way home after letting go: " + problems[0]]
+            plan.update(route=route, back=[q_back], home=way_home)
+            return []
+
+        self.say(f"finding a way over the {p.into}")
+        w.policy.key_pose(self.skill, p, w, check)
+        self.say(f"carrying the {p.obj} over the {p.into}")
+        yield from self.play("carry", [self.arm_dict(arm, q) for q in plan["route"]],
+                             scale=_carry_speed(self.world, self.params))
+        yield from self.wait(0.3)  # let the held object stop swinging before it falls
+        self.say("letting go")
+        yield from self.hand_to(arm, "open", 0.5)
+        yield from self.wait(0.5)
+        self.say("withdrawing")
+        yield from self.play("retreat", [self.arm_dict(arm, plan["route"][-1]), self.arm_dict(arm, plan["back"][0])],
+                             scale=0.4)
+        yield from self.play("home", [self.arm_dict(arm, q) for q in plan["home"]])
+        yield from self.wait(0.5)
+        self.say("done")
+        return Status.SUCCESS
+
+
 def _held_obstacle(world, obj: str, ee: str, q_now: np.ndarray, q_then: np.ndarray):
     """The held object's box where it will be when the hand is at ``q_then`` (it moves rigidly
     with the hand)."""
@@ -728,3 +786,4 @@ motions.register("grasp", GraspMotion, origin="skillgraph.sim.motion")
 motions.register("deliver", DeliverMotion, origin="skillgraph.sim.motion")
 motions.register("pour", PourMotion, origin="skillgraph.sim.motion")
 motions.register("place", PlaceMotion, origin="skillgraph.sim.motion")
+motions.register("drop", DropMotion, origin="skillgraph.sim.motion")

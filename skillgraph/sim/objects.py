@@ -44,6 +44,7 @@ YELLOW: RGBA = (0.95, 0.88, 0.10, 1.0)  # box distractor, ~55 deg
 PURPLE: RGBA = (0.45, 0.20, 0.70, 1.0)  # mug distractor, ~270 deg
 MAGENTA: RGBA = (0.85, 0.15, 0.60, 1.0)  # ball distractor, ~321 deg
 BLUE: RGBA = (0.10, 0.20, 0.75, 1.0)  # obstacle, ~231 deg
+LIME: RGBA = (0.62, 0.80, 0.10, 1.0)  # bin, ~75 deg (between the yellow box and the green can)
 SILVER: RGBA = (0.78, 0.78, 0.80, 1.0)  # can lids and rims
 TABLE_GREY: RGBA = (0.58, 0.58, 0.56, 1.0)
 LEG_GREY: RGBA = (0.30, 0.30, 0.30, 1.0)

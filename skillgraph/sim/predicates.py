@@ -16,6 +16,7 @@ from skillgraph.predicates import (
     Delivered,
     HandEmpty,
     Holding,
+    Inside,
     Lifted,
     OnTable,
     Poured,
@@ -30,13 +31,15 @@ from skillgraph.sim.pose import quat_to_matrix
 # The object kinds the scene catalog knows, and the shape each one really has.
 TRUE_SHAPE = {
     "can": "cylindrical", "bottle": "cylindrical", "squashed_can": "crushed", "tissue": "thin_flat",
-    "hand": "hand", "cup": "container", "mug": "container", "box": "unknown", "ball": "unknown",
+    "hand": "hand", "cup": "container", "mug": "container", "bin": "container", "box": "unknown", "ball": "unknown",
     "obstacle": "unknown",
 }
 # Upright: the body's z axis within upright_deg of vertical; for the flat kinds (a squashed
 # can, a tissue) that is lying on their flat side, as they rest (a placed one must be, too).
 _UPRIGHT_KINDS = {"can", "bottle", "cup", "mug", "box", "squashed_can", "tissue"}
 _GRASPABLE = {"can", "bottle", "squashed_can", "tissue", "cup", "mug", "box", "ball"}
+# Containers things are put into (Inside); a cup receives water (Poured), not cans.
+_OPEN_BINS = {"bin"}
 
 
 class Thresholds(BaseModel):
@@ -99,6 +102,7 @@ def read_state(world, th: Thresholds) -> State:
             if near:
                 facts.add(Delivered(name, human))
     facts |= _approaches(world, th)
+    facts |= _inside(world, held)
     for dst in world.water_targets():
         frac = world.water_fraction_in(dst)
         if frac >= th.poured_fraction:
@@ -107,11 +111,34 @@ def read_state(world, th: Thresholds) -> State:
     return State(facts)
 
 
+def _inside(world, held: dict[str, str]) -> set[Predicate]:
+    """Inside(obj, c): a loose object whose centre is within the open container ``c``'s
+    cavity (in its own frame: inside the inner radius, between the floor and the rim)."""
+    from skillgraph.sim.containers import Container
+
+    sc = world.scene
+    out: set[Predicate] = set()
+    for c in sc.names():
+        model = sc[c].model
+        if not isinstance(model, Container) or sc.kind(c) not in _OPEN_BINS:
+            continue
+        inv = np.linalg.inv(sc.pose(c).matrix())
+        cav = model.cavity_m
+        for name in sc.names():
+            if name == c or name in held or sc.kind(name) not in _GRASPABLE:
+                continue
+            p = inv @ np.r_[sc.pose(name).position, 1.0]
+            if np.hypot(p[0], p[1]) < cav.radius_m and cav.bottom_z_m < p[2] < cav.top_z_m:
+                out.add(Inside(name, c))
+    return out
+
+
 def _approaches(world, th: Thresholds) -> set[Predicate]:
     """ApproachClear from the true footprints, with the same geometry the planner uses."""
     sc = world.scene
     taken = getattr(world, "taken", {})
-    on_table = [n for n in sc.names() if sc.kind(n) in _GRASPABLE | {"obstacle"} and n not in taken]
+    on_table = [n for n in sc.names()
+                if sc.kind(n) in _GRASPABLE | _OPEN_BINS | {"obstacle"} and n not in taken]
     xy = {n: _xyh(world, n) for n in on_table}
     out: set[Predicate] = set()
     for n in on_table:

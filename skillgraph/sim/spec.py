@@ -228,9 +228,24 @@ SCENES: dict[str, SceneSpec] = {
         objects=["bottle", ObjectEntry(item="cup", near=Near(of="bottle", max_m=0.25))],
         water=WaterSpec(inside="bottle", count=30),
     ),
+    # "Put all the cans in the bin": the bin stands in the middle at the table's near edge, where
+    # both arms reach it (each can goes in with the hand that took it, no pass) and where it is
+    # not in the way of a hand coming for a can behind it.
+    "bin": SceneSpec(
+        name="bin",
+        objects=[
+            ObjectEntry(item="bin", xy_m=(0.29, 0.0)),
+            "fanta",
+            "sprite",
+            ObjectEntry(item="squashed_coke", name="coke"),
+            ObjectEntry(item="box", p_include=0.5),
+        ],
+        clearance_m=0.05,
+    ),
 }
-"""The named scenes: ``bar`` (drinks, tissue, squashed can, the human hand, 1-2 distractors) and
-``pour`` (an open bottle holding water drops, a cup)."""
+"""The named scenes: ``bar`` (drinks, tissue, squashed can, the human hand, 1-2 distractors),
+``pour`` (an open bottle holding water drops, a cup) and ``bin`` (three cans, a bin in the
+middle)."""
 
 
 def scene_spec(name: str) -> SceneSpec:

@@ -88,13 +88,13 @@ def test_two_deliveries_in_the_order_asked():
     assert {"Delivered(fanta, hand)", "Delivered(tissue, hand)"} <= set(map(str, final))
 
 
-def _expected_can_skills(seed):
-    """What each can needs in the simulated bar scene: lift_up when crushed or its side is
-    blocked (true footprints), else side_grasp."""
+def _expected_can_skills(seed, scene="bar"):
+    """What each can needs in a simulated scene: lift_up when crushed or its side is blocked
+    (true footprints), else side_grasp."""
     from skillgraph.registry import load_robot
     from skillgraph.sim.world import SimWorld
 
-    world = SimWorld(load_robot("humanoid"), "bar", seed)
+    world = SimWorld(load_robot("humanoid"), scene, seed)
     try:
         state = world.state()
         return {c: "lift_up" if c == "coke" or ApproachClear(c, "side") not in state else "side_grasp"
@@ -123,15 +123,39 @@ def test_all_the_cans_one_branch_each_with_the_skill_its_shape_needs():
 def test_put_the_cans_in_a_bin_that_is_not_there_says_so():
     with pytest.raises(ObjectNotFoundError) as e:
         _plan("Put all the cans in the bin")
-    msg = str(e.value)
-    assert msg.startswith("no 'bin' in view; I can see: coke, fanta, hand, sprite, tissue")
-    for can, skill in _expected_can_skills(3).items():
-        assert f"{can}: {skill}" in msg
+    assert str(e.value).startswith("no 'bin' in view; I can see: coke, fanta, hand, sprite, tissue")
+
+
+def test_put_all_the_cans_in_the_bin_one_branch_each():
+    """The bin scene: the bin grounded and seen open first, then per can the grasp its shape
+    needs -> put_in, branches in order, and the final state has every can inside."""
+    plan, final = _plan("Put all the cans in the bin", scene="bin", seed=0)
+    steps = [t.step for t in plan.trace]
+    assert steps[:5] == ["parse", "look", "ground", "segment", "shape"]
+    assert "bin is container" in plan.trace[4].detail and "opening" in plan.trace[4].detail
+    nodes = _nodes(plan)
+    grasps = {obj: skill for skill, obj, _ in nodes if skill != "put_in"}
+    assert grasps == _expected_can_skills(0, "bin")
+    for i in range(0, len(nodes), 2):  # grasp -> put_in, one can at a time
+        assert nodes[i + 1] == ("put_in", nodes[i][1], "bin")
+    assert {f"Inside({c}, bin)" for c in grasps} <= set(map(str, final))
+
+
+def test_put_into_a_container_too_small_for_it_is_refused(bar_scene):
+    """A can is 85% of a cup's opening: it would not go in; refused before anything moves."""
+    with pytest.raises(PlanningError, match=r"the fanta \(\d.\d cm wide\) does not fit into the cup"):
+        RuleBasedPlanner().plan("Put the fanta in the cup", bar_scene.observation, PlanningContext())
 
 
 def test_put_into_a_container_without_a_skill_for_it_says_so(bar_scene):
-    with pytest.raises(PlanningError, match="no registered skill puts an object into the cup"):
-        RuleBasedPlanner().plan("Put the fanta in the cup", bar_scene.observation, PlanningContext())
+    put_in = skills.get("put_in")
+    skills.unregister("put_in")
+    try:
+        with pytest.raises(PlanningError, match=r"no registered skill can make Inside\(tissue, cup\)"):
+            RuleBasedPlanner(RuleBasedConfig(fit_share=1.0)).plan(
+                "Put the tissue in the cup", bar_scene.observation, PlanningContext())
+    finally:
+        skills.register("put_in", put_in)
 
 
 def test_semantic_ablation_picks_from_the_name(bar_scene):

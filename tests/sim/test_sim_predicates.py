@@ -50,3 +50,24 @@ def test_a_delivered_object_taken_by_the_recipient_stays_delivered():
         assert np.linalg.norm(world.scene.pose("fanta").position[:2]) > 3.0
     finally:
         world.close()
+
+
+def test_a_can_dropped_into_the_bin_is_inside_it():
+    """Inside is read from where the object came to rest: dropped over the bin's opening it is
+    inside (and no longer on the table); standing on the table beside the bin it is not."""
+    from skillgraph.predicates import Inside, OnTable
+
+    world = SimWorld(load_robot("humanoid"), "bin", 0)
+    try:
+        assert not any(isinstance(p, Inside) for p in world.state())
+        bin_xy = world.scene.pose("bin").position[:2]
+        body = world.scene["sprite"].body
+        _, orn = world.client.getBasePositionAndOrientation(body)
+        world.client.resetBasePositionAndOrientation(body, (bin_xy[0], bin_xy[1], 0.95), orn)
+        for _ in range(480):  # 2 s: fall, land, settle
+            world.client.stepSimulation()
+        state = world.state()
+        assert Inside("sprite", "bin") in state and OnTable("sprite") not in state
+        assert Inside("fanta", "bin") not in state
+    finally:
+        world.close()
