@@ -20,12 +20,12 @@
   </link>
   <link name="torso">
     <inertial>
-      <origin xyz="0 0 0.203647" rpy="0 0 0"/>
+      <origin xyz="-0.0393658 0 0.203647" rpy="0 0 0"/>
       <mass value="12"/>
-      <inertia ixx="0.23403" ixy="0" ixz="0" iyy="0.199388" iyz="0" izz="0.0985667"/>
+      <inertia ixx="0.23403" ixy="0" ixz="-0.00172267" iyy="0.199688" iyz="0" izz="0.0988663"/>
     </inertial>
-    <visual><origin xyz="0 0 0.2" rpy="0 0 0"/><geometry><box size="0.18 0.26 0.4"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0 0 0.2" rpy="0 0 0"/><geometry><box size="0.18 0.26 0.4"/></geometry></collision>
+    <visual><origin xyz="-0.04 0 0.2" rpy="0 0 0"/><geometry><box size="0.18 0.26 0.4"/></geometry><material name="white"/></visual>
+    <collision><origin xyz="-0.04 0 0.2" rpy="0 0 0"/><geometry><box size="0.18 0.26 0.4"/></geometry></collision>
     <visual><origin xyz="0 0 0.43" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.06"/></geometry><material name="grey"/></visual>
     <collision><origin xyz="0 0 0.43" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.06"/></geometry></collision>
   </link>

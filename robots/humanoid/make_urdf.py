@@ -27,6 +27,10 @@ from _urdfgen import Joint, Link, Shape, marker, rot  # noqa: E402
 TORSO_Z = 0.80  # torso frame (bottom of the torso box) above the floor
 TORSO_SIZE = (0.18, 0.26, 0.40)  # x (depth), y (width), z (height)
 SHOULDER = (0.05, 0.18, 0.30)  # right shoulder centre in the torso frame, y mirrored for the left
+# The torso box is set back so that its front face is at the shoulder joints' axes: the upper arms
+# swing in front of it toward the middle of the table. (Centred on them, it reached 4 cm past
+# the axes and the upper arm of a hand reaching the middle palm-down met its front corner.)
+TORSO_X = SHOULDER[0] - TORSO_SIZE[0] / 2
 HEAD_CAMERA = (0.10, 0.0, 0.56)  # camera optical centre in the torso frame (1.36 m above the floor)
 HEAD_CAMERA_PITCH = math.radians(60.0)  # camera looks down by this much
 
@@ -348,7 +352,7 @@ def body() -> tuple[list[Link], list[Joint]]:
         Link(
             "torso",
             12.0,
-            [box((tx, ty, tz), (0, 0, tz / 2)), cyl(0.04, 0.06, (0, 0, tz + 0.03), color=GREY)],
+            [box((tx, ty, tz), (TORSO_X, 0, tz / 2)), cyl(0.04, 0.06, (0, 0, tz + 0.03), color=GREY)],
         ),
         Link(
             "head",

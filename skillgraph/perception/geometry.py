@@ -196,8 +196,7 @@ def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float, offset: tuple[
     for _ in range(60):
         band = lat_s[:np.searchsorted(dep_s, near + depth, side="right")]
         if len(band) > 3:
-            b = np.sort(band)
-            lo, hi = _pct(b, 1), _pct(b, 99)
+            lo, hi = _pcts_unsorted(band, 1, 99)
         else:
             lo, hi = 0.0, 0.0
         width = float(hi - lo)
@@ -300,8 +299,7 @@ def _base_centre(pts: np.ndarray, c: np.ndarray, view: np.ndarray, within: np.nd
             return _base_centre(pts, c, view)
         band = ang_s[:np.searchsorted(rho_s, near + depth, side="right")]
         if len(band) > 3:
-            b = np.sort(band)
-            lo, hi = _pct(b, 1), _pct(b, 99)
+            lo, hi = _pcts_unsorted(band, 1, 99)
         width = float(hi - lo) * (near + depth / 2)
         if width <= depth + 1e-4:
             break
@@ -377,6 +375,21 @@ def _wall_base(pts: np.ndarray, c: np.ndarray):
 def _pct(sorted_values: np.ndarray, q: float) -> float:
     """Percentile ``q`` of already sorted values (linear interpolation, as numpy's default)."""
     return _pct_at(sorted_values, (len(sorted_values) - 1) * q / 100.0)
+
+
+def _pcts_unsorted(values: np.ndarray, *qs: float) -> tuple[float, ...]:
+    """Percentiles ``qs`` of unsorted values, exactly as :func:`_pct` of the sorted ones: only
+    the ranks they interpolate between are put in place (a partial sort, linear time; the
+    base-finding loops read two percentiles of a growing band up to 60 times)."""
+    n = len(values)
+    pos = [(n - 1) * q / 100.0 for q in qs]
+    ranks = sorted({r for p in pos for r in (int(p), min(int(p) + 1, n - 1))})
+    part = np.partition(values, ranks)
+    out = []
+    for p in pos:
+        i, j = int(p), min(int(p) + 1, n - 1)
+        out.append(float(part[i] + (part[j] - part[i]) * (p - i)))
+    return tuple(out)
 
 
 def _pct_at(sorted_values: np.ndarray, pos: float) -> float:

@@ -8,6 +8,7 @@ pre-pose and path are feasible. Candidates are ordered, never sampled, so a seed
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterator
 from types import SimpleNamespace
@@ -41,7 +42,7 @@ class ExpertPolicy:
     max_candidates = 400  # poses tried by IK per key pose
     # grasp frame above the object's top (the squashed can: 4 cm tall, so 2.5 cm above its
     # centre); the fingers sweep 2-4 cm below it and wrap the top of anything taller
-    top_grasp_heights_m = (0.004, -0.006, 0.014)
+    top_grasp_heights_m = (0.004, 0.009, -0.006, 0.014)
     tall_m = 0.06  # taller than this, a top power grasp wraps the top instead
     tall_grasp_heights_m = (-0.032, -0.025, -0.018)  # palm 0.4-1.8 cm above the top
     top_grasp_ahead_m = 0.01  # toward the fingertips (centred: the puck slips out, 0/3 seeds)
@@ -93,7 +94,8 @@ class ExpertPolicy:
             tall = top_z - bottom_z > self.tall_m
             heights = self.tall_grasp_heights_m if tall else self.top_grasp_heights_m
             ahead = 0.0 if tall else self.top_grasp_ahead_m
-            for rot in self._top_rotations(world, params.arm, centre, pose, pinch=False):
+            free = self._ik_yaw_rotations(skill, params, world, centre, [top_z + dz for dz in heights])
+            for rot in itertools.chain(free, self._top_rotations(world, params.arm, centre, pose, pinch=False)):
                 for dz in heights:
                     yield None, _pose(rot, np.r_[centre[:2], top_z + dz] + rot[:, 0] * ahead)
 
@@ -152,6 +154,33 @@ class ExpertPolicy:
             if res_pre.converged and not checks.config(_with_posture(world, res_pre.q, arm, preshape)):
                 return True
         return False
+
+    def _ik_yaw_rotations(self, skill, params, world, centre: np.ndarray, zs: list[float]):
+        """Palm-down rotations with the yaw left to the IK (the palm's normal pointing down,
+        free about it; restarts until the arm is clear of the body and the scene): at the far
+        side of the table only a narrow window of yaws is reachable without the elbow in the
+        torso or the forearm on the table, which the 15 deg steps of ``_top_rotations`` can
+        miss (of the 360 stepped poses for a crushed can in the middle, 52 were reachable at
+        all). One rotation per height that has a solution, most often the same one; tried
+        before the stepped ones."""
+        ik = self.ik(world, params.arm)
+        accept = self._collision_free(skill, params, world)
+        frame = world.profile.arms[params.arm].ee_frame
+        yaws: list[float] = []
+        for z in zs:
+            target = Target.axis_aligned(np.r_[centre[:2], z], (0.0, 0.0, 1.0), (0.0, 0.0, -1.0))
+            res = ik.solve(target, world.q_full(), accept=accept,
+                           max_rejections=self.max_rejections.get(skill.motion, self.max_rejections_default))
+            if not res.converged:
+                continue
+            x = world.model.frame_pose(res.q, frame)[:3, 0]
+            yaw = math.atan2(x[1], x[0])
+            if all(abs(math.remainder(yaw - y, 2 * math.pi)) > math.radians(5) for y in yaws):
+                yaws.append(yaw)
+        z = np.array([0.0, 0.0, -1.0])
+        for yaw in yaws:
+            x = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+            yield np.column_stack([x, np.cross(z, x), z])
 
     @staticmethod
     def _top_rotations(world, arm: str, centre: np.ndarray, pose, pinch: bool):
