@@ -250,14 +250,15 @@ class RequestRun(NamedTuple):
     reason: str
 
 
-def run_one_request(request: str, seed: int, robot: str = "humanoid") -> RequestRun:
-    """``skillgraph run REQUEST --seed SEED`` in this process: success = every node succeeded."""
+def run_one_request(request: str, seed: int, robot: str = "humanoid", scene: str = "bar") -> RequestRun:
+    """``skillgraph run REQUEST --seed SEED --scene SCENE`` in this process: success = every node
+    succeeded."""
     from skillgraph.errors import SkillGraphError
     from skillgraph.pipeline import RunOptions, run_request
 
     t0 = time.perf_counter()
     try:
-        res = run_request(RunOptions(instruction=request, seed=seed, robot=robot))
+        res = run_request(RunOptions(instruction=request, seed=seed, robot=robot, scene=scene))
     except SkillGraphError as e:
         return RequestRun(request, seed, False, "", time.perf_counter() - t0, str(e))
     chain = " -> ".join(n.invocation.split("(")[0] for n in res.report.nodes)
@@ -270,9 +271,9 @@ def _run_request(args):
 
 
 def bench_requests(requests, seeds, workers: int = 2, robot: str = "humanoid",
-                   progress=None) -> list[RequestRun]:
+                   progress=None, scene: str = "bar") -> list[RequestRun]:
     """Every request over every seed (the README's ``run`` command, in worker processes)."""
-    jobs = [(r, s, robot) for r in requests for s in seeds]
+    jobs = [(r, s, robot, scene) for r in requests for s in seeds]
     out: list[RequestRun] = []
     if workers <= 1:
         for j in jobs:

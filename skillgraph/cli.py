@@ -199,7 +199,7 @@ def _dry_run(graph_file: Path, state_file: Optional[Path], as_json: bool, execut
 
 SeedOpt = Annotated[int, typer.Option(help="Fixes the scene layout, and so the whole run.")]
 RobotOpt = Annotated[str, typer.Option(help="A registered robot or a path to profile.toml.")]
-SceneOpt = Annotated[str, typer.Option(help="Scene: bar or pour.")]
+SceneOpt = Annotated[str, typer.Option(help="Scene: bar, pour, bin or a scene.json file.")]
 PickOpt = Annotated[Optional[str], typer.Option(help="Which object, when the request is ambiguous.")]
 PlannerOpt = Annotated[str, typer.Option(help="A registered planner.")]
 
@@ -331,21 +331,25 @@ def bench_requests_cmd(
     seeds: Annotated[int, typer.Option(help="Seeds 0..N-1 per request.")] = 20,
     workers: Annotated[int, typer.Option(help="Processes.")] = 2,
     robot: RobotOpt = "humanoid",
+    scene: SceneOpt = "bar",
     as_json: JsonOpt = False,
 ) -> None:
     """Whole runs (plan from the pixels, execute with the expert) per request over seeds."""
     from rich.progress import Progress
 
     from skillgraph.bench import REQUESTS, bench_requests
+    from skillgraph.sim.scene import scene_spec
 
+    scene_spec(scene)  # an unknown scene fails here, once, not in every run
     reqs = list(request or REQUESTS)
     with Progress(console=err, transient=True, disable=as_json) as bar:
         task = bar.add_task("runs", total=len(reqs) * seeds)
-        runs = bench_requests(reqs, range(seeds), workers, robot, progress=lambda r: bar.advance(task))
+        runs = bench_requests(reqs, range(seeds), workers, robot, progress=lambda r: bar.advance(task),
+                              scene=scene)
     if as_json:
         _print_json([r._asdict() for r in runs])
         return
-    t = Table(title=f"skillgraph run, seeds 0..{seeds - 1}")
+    t = Table(title=f"skillgraph run, scene {scene}, seeds 0..{seeds - 1}")
     for col in ("request", "success", "mean wall s", "failed seeds: reason"):
         t.add_column(col)
     for q in reqs:
