@@ -468,7 +468,10 @@ class GraspMotion(MotionBehaviour):
                 if q_pre is None:
                     problems = ["pre-grasp pose unreachable"]
                     continue
-                problems = checks.config(q_pre) or checks.path([q_pre, q_key], touching=True)
+                # the hand opens to the pre-shape there: the thumb swings out of the palm's plane
+                # (it knocked over a can 14 cm from a crushed one while opening above it)
+                problems = (checks.config(q_pre) or checks.path([as_travel(q_pre), q_pre])
+                            or checks.path([q_pre, q_key], touching=True))
                 if not problems:
                     break
             if problems:
