@@ -74,10 +74,14 @@ class LookConfig(BaseModel):
 
 
 def look(
-    obs, vocabulary: list[Entry], detector: ColourDetector, config: LookConfig | None = None
+    obs, vocabulary: list[Entry], detector: ColourDetector, config: LookConfig | None = None,
+    learned=None,
 ) -> list[Seen]:
     """Every vocabulary object visible, then every unnamed coloured region (``object 1``, ...),
     each with its footprint on the table when the camera is calibrated.
+
+    ``learned``: a learned instance segmenter (:class:`skillgraph.perception.yolo.YoloSegDetector`)
+    that finds the named objects instead of the colour models (see ``_learned``).
 
     An object partly hidden behind another, or with a crumpled, speckled surface, shows as several
     pieces of its colour: pieces of one name closer than ``merge_gap_px`` are one object. An object
@@ -86,6 +90,9 @@ def look(
     """
     c = config or LookConfig()
     hsv = cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2HSV)
+    if learned is not None:
+        out = _learned(obs.rgb, vocabulary, learned)
+        return out + _unknown(hsv, [s.mask for s in out], detector, obs, c)
     frame = obs.rgb.shape[0] * obs.rgb.shape[1]
     min_area = detector.min_area_frac * frame
     raw = {e.colour.name: e.colour.mask(hsv) for e in vocabulary}
@@ -106,6 +113,27 @@ def look(
     out = [Seen(name=e.name, entry=e, box=d.box, score=d.score, mask=d.mask) for e, d in found]
     named = list(raw.values()) + [s.mask for s in out]
     out += _unknown(hsv, named, detector, obs, c)
+    return out
+
+
+def _learned(rgb: np.ndarray, vocabulary: list[Entry], model) -> list[Seen]:
+    """The learned segmenter's instances: a class name the vocabulary knows (by name or alias,
+    e.g. COCO's ``cup``) is that object; any other class is a thing with no name here, an
+    obstacle like an unnamed coloured region, called by its class (``laptop``, ``laptop 2``)."""
+    from skillgraph_planners.vocabulary import match
+
+    out: list[Seen] = []
+    for d in model.detect_all(rgb):
+        label = d.label.replace("_", " ").lower()
+        entry = next((e for e in vocabulary if e.name == label), None)
+        if entry is None:
+            entry = next(iter(match(label, vocabulary)), None) if label.strip() else None
+        if entry is not None:
+            name = entry.name
+        else:
+            taken = sum(s.entry is None and s.name.split(" ")[0] == label.split(" ")[0] for s in out)
+            name = label if taken == 0 else f"{label} {taken + 1}"
+        out.append(Seen(name=name, entry=entry, box=d.box, score=d.score, mask=d.mask))
     return out
 
 

@@ -27,13 +27,14 @@ clear, so the skill follows from the name alone.
 
 from __future__ import annotations
 
+import os
 import time
 from contextlib import contextmanager
 from typing import Literal
 
 import cv2
 import numpy as np
-from pydantic import BaseModel
+from pydantic import BaseModel, Field, ValidationError
 from skillgraph_planners import request as req
 from skillgraph_planners.perceive import (
     ApproachConfig,
@@ -49,6 +50,7 @@ from skillgraph_planners.vocabulary import VOCABULARY, Entry, match
 
 from skillgraph import (
     AmbiguousTargetError,
+    BackendError,
     ApproachClear,
     Delivered,
     HandEmpty,
@@ -85,6 +87,14 @@ class RuleBasedConfig(BaseModel):
     # Perception
     segmenter: Literal["colour", "grabcut"] = "colour"  # the target's mask: its colour region, or
     # GrabCut seeded by it
+    # who finds the named objects: the colour models (no weights), or a YOLOv8-seg model
+    # (skillgraph.perception.yolo; needs ultralytics and a weights file); from the environment
+    # (SKILLGRAPH_DETECTOR, SKILLGRAPH_YOLO_WEIGHTS) unless given
+    detector: Literal["colour", "yolo"] = Field(
+        default_factory=lambda: os.environ.get("SKILLGRAPH_DETECTOR", "colour") or "colour",
+        validate_default=True)
+    yolo_weights: str | None = Field(default_factory=lambda: os.environ.get("SKILLGRAPH_YOLO_WEIGHTS"))
+    yolo_confidence: float = 0.25
     look: LookConfig = LookConfig()
     # shape confidence factor for an object partly hidden by another (its cut edges are already
     # left out of the outline measures, so by default no further discount)
@@ -125,9 +135,24 @@ class RuleBasedPlanner(Planner):
     name = "rule_based"
 
     def __init__(self, config: RuleBasedConfig | None = None, vocabulary: list[Entry] = VOCABULARY):
-        self.config = config or RuleBasedConfig()
+        if config is None:
+            try:
+                config = RuleBasedConfig()
+            except ValidationError:  # only the environment can make the defaults invalid
+                raise BackendError(
+                    f"SKILLGRAPH_DETECTOR={os.environ.get('SKILLGRAPH_DETECTOR')!r}: "
+                    "expected 'colour' or 'yolo'") from None
+        self.config = config
         self.vocabulary = vocabulary
         self.detector, self.segmenter = ColourDetector(), GrabCutSegmenter()
+        self.learned = None
+        if self.config.detector == "yolo":
+            if not self.config.yolo_weights:
+                raise BackendError("the yolo detector needs a weights file: set "
+                                   "SKILLGRAPH_YOLO_WEIGHTS=/path/to/yolov8-seg.pt")
+            from skillgraph.perception.yolo import YoloSegDetector
+
+            self.learned = YoloSegDetector(self.config.yolo_weights, self.config.yolo_confidence)
 
     # -- the plan --------------------------------------------------------------------------------
 
@@ -257,7 +282,7 @@ class RuleBasedPlanner(Planner):
 
     def look(self, obs) -> list[Seen]:
         """Every vocabulary object visible, and every unnamed coloured region (an obstacle)."""
-        return look(obs, self.vocabulary, self.detector, self.config.look)
+        return look(obs, self.vocabulary, self.detector, self.config.look, learned=self.learned)
 
     # -- grounding ---------------------------------------------------------------------------------
 

@@ -122,7 +122,8 @@ class VLMPlanner(Planner):
             )
         image = image_part(rgb)
         with clock.stage("look"):
-            seen = look(observation, self._rules.vocabulary, self._rules.detector)  # obstacles
+            seen = look(observation, self._rules.vocabulary, self._rules.detector,  # obstacles
+                        learned=self._rules.learned)
         trace.append(
             TraceStep(
                 step="look",
