@@ -47,6 +47,9 @@ class ExpertPolicy:
     tall_grasp_heights_m = (-0.032, -0.025, -0.018)  # palm 0.4-1.8 cm above the top
     top_grasp_ahead_m = 0.01  # toward the fingertips (centred: the puck slips out, 0/3 seeds)
     pinch_heights_m = (0.006, 0.008, 0.011)  # pinch point above the object's bottom
+    # a parallel gripper's grasp frame (between the jaws) from its profile's top-grasp height
+    # above the object's bottom: there, a little higher, a little lower (tips nearer the table)
+    gripper_height_offsets_m = (0.0, 0.004, -0.002)
     # IK solutions in collision before a candidate pose is given up: grasps have hundreds of
     # candidates, a place or a handover a few dozen spots, each worth a longer search
     max_rejections = {"grasp": 6}
@@ -83,10 +86,12 @@ class ExpertPolicy:
             yield from ((None, t) for t in self.side_poses(world, params.arm, centre, bottom_z, top_z))
         elif skill.posture == "top_pinch":
             # thumb and index close across one of the object's horizontal sides, at mid-height
-            frame = world.profile.arms[params.arm].grasp("top_pinch", "top").frame
+            spec = world.profile.arms[params.arm].grasp("top_pinch", "top")
+            gripper = _has_gripper(world, params.arm)
+            heights = self._gripper_heights(spec) if gripper else self.pinch_heights_m
             for rot in self._top_rotations(world, params.arm, centre, pose, pinch=True):
-                for h in self.pinch_heights_m:  # the lowest whose fingertips clear the table
-                    yield frame, _pose(rot, np.r_[centre[:2], bottom_z + h])
+                for h in heights:  # the lowest whose fingertips clear the table
+                    yield spec.frame, _pose(rot, np.r_[centre[:2], bottom_z + h])
         else:  # top-down power grasp of a roughly round object: the hand's yaw is free
             # The closing fingers sweep down 2-4 cm below the grasp frame and pull the object
             # toward the thumb. A low one slides: the frame sits above it, a little toward the
@@ -94,10 +99,21 @@ class ExpertPolicy:
             tall = top_z - bottom_z > self.tall_m
             heights = self.tall_grasp_heights_m if tall else self.top_grasp_heights_m
             ahead = 0.0 if tall else self.top_grasp_ahead_m
+            # A parallel gripper's jaws close straight across (along x, so no offset that way)
+            # and reach 2 cm below the grasp frame: a low object is held over its whole height,
+            # the frame at the profile's top-grasp height (tips just clear of the table).
+            if not tall and _has_gripper(world, params.arm):
+                spec = world.profile.arms[params.arm].grasp(skill.name, "top")
+                heights = [bottom_z + h - top_z for h in self._gripper_heights(spec)]
+                ahead = 0.0
             free = self._ik_yaw_rotations(skill, params, world, centre, [top_z + dz for dz in heights])
             for rot in itertools.chain(free, self._top_rotations(world, params.arm, centre, pose, pinch=False)):
                 for dz in heights:
                     yield None, _pose(rot, np.r_[centre[:2], top_z + dz] + rot[:, 0] * ahead)
+
+    def _gripper_heights(self, spec) -> list[float]:
+        """Grasp-frame heights above a low object's bottom for a parallel gripper from above."""
+        return [spec.height_m + d for d in self.gripper_height_offsets_m]
 
     @staticmethod
     def side_poses(world, arm: str, centre: np.ndarray, bottom_z: float, top_z: float):
@@ -305,11 +321,16 @@ class ExpertPolicy:
         ee = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].ee_frame)
         palm_top = palm[:3, 3] + palm[:3, 2] * 0.012
         holds = _holds(world, params.obj, ee)
+        gripper = _has_gripper(world, params.arm)
         for dz in (0.015, 0.03, 0.05):
             for dx, dy in ((0, 0), (0.02, 0), (-0.02, 0), (0, 0.02), (0, -0.02)):
                 for offset, axis_local, axis_world, below in holds:
                     goal_obj = palm_top + np.array([dx, dy, below + dz])
-                    yield None, Target.axis_aligned(goal_obj + offset, axis_local, axis_world)
+                    if gripper:
+                        turned = _yawed_holds(ee, goal_obj, offset, axis_local, axis_world)
+                        yield from ((None, t) for t in turned)
+                    else:
+                        yield None, Target.axis_aligned(goal_obj + offset, axis_local, axis_world)
 
     def place_candidates(self, skill, params, world):
         """Free spots for the held object, nearest the preferred one first: the middle of the
@@ -486,6 +507,30 @@ def _vertical_axis(ee: np.ndarray) -> np.ndarray:
     out = np.zeros(3)
     out[k] = 1.0
     return out
+
+
+DELIVER_YAWS_DEG = (0, 45, -45, 90, -90, 135, -135, 180)
+
+
+def _yawed_holds(ee: np.ndarray, goal_obj: np.ndarray, offset: np.ndarray, axis_local: np.ndarray,
+                 axis_world: np.ndarray):
+    """Full-pose targets for a hold whose yaw is free: the hand at ``ee`` turned so that its
+    ``axis_local`` lies along ``axis_world``, then about the vertical through the object (held
+    ``offset`` from the hand) in 45 deg steps, the object at ``goal_obj``. For a parallel
+    gripper held palm down the IK of the axis-aligned target (yaw free) fails where full poses
+    converge (desktop, a can held from above over the human palm: 92 mm off against 0 at 8 of
+    12 yaws), so the yaw is sampled here instead."""
+    held = ee[:3, :3] @ axis_local
+    base = _rotation_between(held / np.linalg.norm(held), axis_world) @ ee[:3, :3]
+    for deg in DELIVER_YAWS_DEG:
+        turn = _rotation_z(math.radians(deg))
+        yield Target.pose(_pose(turn @ base, goal_obj + turn @ offset))
+
+
+def _has_gripper(world, arm: str) -> bool:
+    """Whether ``arm`` carries a parallel-jaw gripper (else a dexterous hand, the humanoid's):
+    the grasp heights from above differ, the grasp frames' axes do not."""
+    return world.profile.hands[world.profile.arms[arm].hand].is_gripper
 
 
 def _rotation_x(a: float) -> np.ndarray:

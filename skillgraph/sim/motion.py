@@ -265,6 +265,61 @@ class _Checks:
         return not self._segments[key]
 
 
+class _HeldChecks(_Checks):
+    """:class:`_Checks` that also keep the held object, carried rigidly by the hand, off the
+    human hand (its box at each sampled configuration against the hand's parts). The checks
+    model the arm alone: on the desktop a can carried to the palm swept through the hovering
+    fingers, tilted 40 deg in the jaws and fell off the palm."""
+
+    step_rad = 0.02  # path sampling, as check_path's
+
+    def __init__(self, world, arm: str, obj: str, **kw):
+        import coal
+
+        super().__init__(world, **kw)
+        self._ee = world.profile.arms[arm].ee_frame
+        lo, hi = (np.asarray(b, dtype=float) for b in world.scene[obj].model.bounds_m)
+        centre = np.eye(4)
+        centre[:3, 3] = 0.5 * (lo + hi)
+        hand = world.model.frame_pose(world.q_full(), self._ee)
+        self._in_hand = np.linalg.inv(hand) @ world.scene.pose(obj).matrix() @ centre
+        self._box = coal.Box(*(hi - lo))
+        humans = set(world.scene.names("hand"))
+        self._humans = []
+        for o in scene_obstacles(world, skip=(obj,)):
+            if o.name.split(":")[0] in humans:  # a compound's parts are named "hand:<i>"
+                at = o.placement()
+                self._humans.append((o.geometry(), coal.Transform3s(at.rotation, at.translation)))
+
+    def path(self, qs: list[np.ndarray], touching: bool = False,
+             from_contact: bool = False, margin: bool = False) -> list[str]:
+        return super().path(qs, touching, from_contact, margin) or self._held_path(qs)
+
+    def _held_path(self, qs: list[np.ndarray]) -> list[str]:
+        import coal
+
+        samples = [qs[0]]
+        for a, b in zip(qs, qs[1:], strict=False):
+            n = max(1, math.ceil(float(np.max(np.abs(b - a))) / self.step_rad))
+            samples += [a + (b - a) * (j / n) for j in range(1, n + 1)]
+        req = coal.CollisionRequest()
+        for k, q in enumerate(samples):
+            t = self.model.frame_pose(q, self._ee) @ self._in_hand
+            tf = coal.Transform3s(t[:3, :3], t[:3, 3])
+            for geom, place in self._humans:
+                if coal.collide(self._box, tf, geom, place, req, coal.CollisionResult()):
+                    return [f"the held object hits the human hand (sample {k} of {len(samples)})"]
+        return []
+
+
+def _carry_checks(world, arm: str, obj: str) -> _Checks:
+    """Checks for carrying ``obj`` to the human hand: with a parallel gripper, the held object
+    too (:class:`_HeldChecks`); the humanoid's carries are checked as they always were."""
+    if world.profile.hands[world.profile.arms[arm].hand].is_gripper:
+        return _HeldChecks(world, arm, obj, touch=(obj,), skip=(obj,))
+    return _Checks(world, touch=(obj,), skip=(obj,))
+
+
 def _with_posture(world, q: np.ndarray, arm: str, posture: str) -> np.ndarray:
     hand = world.profile.hands[world.profile.arms[arm].hand]
     q = q.copy()
@@ -476,13 +531,9 @@ class GraspMotion(MotionBehaviour):
                     break
             if problems:
                 return problems
-            for lift in self.lifts_m:
-                q_lift = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, lift], key_ee)], q_key)
-                if q_lift is not None:
-                    break
-            else:
-                return ["lift pose unreachable"]
-            q_lift = _with_posture(w, q_lift, arm, posture)
+            q_lift, problems = self._lift(arm, posture, key_ee, q_key, checks)
+            if problems:
+                return problems
             via, q = [], q_pre
             for dz in self.clearances_m:  # straight up from the pre-grasp pose
                 q = _continue(w, arm, [_pose_target(_raised(pre, dz))], q)
@@ -526,6 +577,26 @@ class GraspMotion(MotionBehaviour):
         self.say("done")
         return Status.SUCCESS
 
+    def _lift(self, arm: str, posture: str, key_ee: np.ndarray, q_key: np.ndarray, checks: _Checks):
+        """(the lift configuration, hand closed; problems): the highest of ``lifts_m`` reachable.
+        For a parallel gripper also the highest whose path is clear (touching the grasped object
+        allowed): on ALOHA a wrist rose into the human hand hovering over the table and the can
+        stayed 3 cm up. Gated to grippers so the humanoid's grasps stay as they were."""
+        w = self.world
+        gripper = w.profile.hands[w.profile.arms[arm].hand].is_gripper
+        problems = ["lift pose unreachable"]
+        for lift in self.lifts_m:
+            q = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, lift], key_ee)], q_key)
+            if q is None:
+                continue
+            q = _with_posture(w, q, arm, posture)
+            if not gripper:
+                return q, []
+            problems = checks.path([_with_posture(w, q_key, arm, posture), q], touching=True)
+            if not problems:
+                return q, []
+        return None, problems
+
 
 def _raised(pose: np.ndarray, dz: float) -> np.ndarray:
     out = pose.copy()
@@ -543,7 +614,7 @@ class DeliverMotion(MotionBehaviour):
         for fact in w.state():
             if isinstance(fact, Delivered) and fact.obj != p.obj:
                 w.take(fact.obj, fact.to)
-        checks = _Checks(w, touch=(p.obj,), skip=(p.obj,))
+        checks = _carry_checks(w, arm, p.obj)
         plan: dict[str, np.ndarray] = {}
         start = w.q_full()
         ee = w.profile.arms[arm].ee_frame

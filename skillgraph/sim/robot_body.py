@@ -18,6 +18,7 @@ from skillgraph.sim.pose import Pose
 
 
 HAND_FRICTION = 1.2  # finger and palm pads (Coulomb), as rubber on paper or aluminium
+GEAR_FORCE_N = 200.0  # couples a gripper's fingers: well above their own motors' 20 N
 
 
 class RobotBody:
@@ -51,8 +52,23 @@ class RobotBody:
         for hand in profile.hands.values():
             for link in hand.contact_links:
                 client.changeDynamics(self.id, self.link_index[link], lateralFriction=HAND_FRICTION)
+        self._couple_gripper_jaws()
         # Default motors off their velocity mode so joints hold position from the start.
         self.reset(self.home())
+
+    def _couple_gripper_jaws(self) -> None:
+        """Gear each two-finger parallel gripper's fingers to move together, as the one motor
+        and linkage of a real one do. Two independent force-limited fingers squeezing a can
+        balance at any position along the jaws: the can slid 9 mm as the desktop arm lifted it,
+        one finger back at its stop. Dexterous hands are untouched."""
+        for hand in self.profile.hands.values():
+            if not hand.is_gripper or len(hand.joints) != 2:
+                continue
+            a, b = (self._idx(j) for j in hand.joints)
+            c = self.client.createConstraint(self.id, a, self.id, b, self.client.JOINT_GEAR,
+                                             [0, 1, 0], [0, 0, 0], [0, 0, 0])
+            # ratio -1: equal joint values (both fingers' joints open with +q)
+            self.client.changeConstraint(c, gearRatio=-1, maxForce=GEAR_FORCE_N)
 
     def home(self) -> dict[str, float]:
         return {j: float(self.profile.home.get(j, 0.0)) for j in self.joint_index}
