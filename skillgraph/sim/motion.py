@@ -523,10 +523,20 @@ class GraspMotion(MotionBehaviour):
                 if q_pre is None:
                     problems = ["pre-grasp pose unreachable"]
                     continue
+                problems = checks.config(q_pre) or checks.path([q_pre, q_key], touching=True)
+                if problems:
+                    continue
                 # the hand opens to the pre-shape there: the thumb swings out of the palm's plane
-                # (it knocked over a can 14 cm from a crushed one while opening above it)
-                problems = (checks.config(q_pre) or checks.path([as_travel(q_pre), q_pre])
-                            or checks.path([q_pre, q_key], touching=True))
+                # (it knocked over a can 14 cm from a crushed one while opening above it); if
+                # that sweep is not clear, it opens higher up and comes down pre-shaped
+                q_open = q_pre
+                problems = checks.path([as_travel(q_pre), q_pre])
+                for dz in self.clearances_m[:2] if problems else ():
+                    q_up = _continue(w, arm, [_pose_target(_raised(pre, dz))], q_pre)
+                    if q_up is not None and not (checks.path([as_travel(q_up), q_up])
+                                                 or checks.path([q_up, q_pre])):
+                        q_open, problems = q_up, []
+                        break
                 if not problems:
                     break
             if problems:
@@ -540,10 +550,10 @@ class GraspMotion(MotionBehaviour):
                 if q is None:
                     break
                 via.append(as_travel(q))
-            route, problems = _route(w, arm, start, as_travel(q_pre), checks, via_goal=via)
+            route, problems = _route(w, arm, start, as_travel(q_open), checks, via_goal=via)
             if problems:
                 return problems
-            plan.update(route=route, pre=q_pre, key=q_key, lift=q_lift)
+            plan.update(route=route, open=q_open, pre=q_pre, key=q_key, lift=q_lift)
             return []
 
         self.say("choosing the grasp")
@@ -559,6 +569,9 @@ class GraspMotion(MotionBehaviour):
         yield from self.play("approach", [self.arm_dict(arm, q) for q in plan["route"]])
         self.say(f"opening the hand to {preshape}")
         yield from self.hand_to(arm, preshape, 0.4)
+        if plan["open"] is not plan["pre"]:  # opened higher up: down to the pre-grasp pose
+            yield from self.play("lower", [self.arm_dict(arm, plan["open"]), self.arm_dict(arm, plan["pre"])],
+                                 scale=0.5)
         self.say(f"moving in on the {p.obj}")
         yield from self.play("insert", [self.arm_dict(arm, plan["pre"]), self.arm_dict(arm, plan["key"])],
                              scale=0.5)
