@@ -703,9 +703,7 @@ class PlaceMotion(MotionBehaviour):
                                      via_goal=lifts + _raised_configs(w, arm, q_above, (0.08,)))
             if problems:
                 return problems
-            home = q_back.copy()
-            idx = w.model.indices(w.profile.arms[arm].joints)
-            home[idx] = w.model.home_q()[idx]
+            home = _arm_home(w, arm, q_back)
             # on the way home the object stands where it was put: an obstacle like the others
             placed = _Checks(w, skip=(p.obj,), extra=(_held_obstacle(w, p.obj, ee, start, q_key),))
             way_home, problems = _route(w, arm, q_back, home, placed)
@@ -765,10 +763,7 @@ class DropMotion(MotionBehaviour):
                                      via_goal=lifts + _raised_configs(w, arm, q_key, (0.06, 0.12)))
             if problems:
                 return problems
-            home = q_back.copy()
-            idx = w.model.indices(w.profile.arms[arm].joints)
-            home[idx] = w.model.home_q()[idx]
-            way_home, problems = _route(w, arm, q_back, home, _Checks(w, skip=(p.obj,)))
+            way_home, problems = _route(w, arm, q_back, _arm_home(w, arm, q_back), _Checks(w, skip=(p.obj,)))
             if problems:
                 return ["no way home after letting go: " + problems[0]]
             plan.update(route=route, back=[q_back], home=way_home)
@@ -790,6 +785,14 @@ class DropMotion(MotionBehaviour):
         yield from self.wait(0.5)
         self.say("done")
         return Status.SUCCESS
+
+
+def _arm_home(world, arm: str, q: np.ndarray) -> np.ndarray:
+    """``q`` with ``arm``'s joints at the home posture (the hand and the other arm as they are)."""
+    home = q.copy()
+    idx = world.model.indices(world.profile.arms[arm].joints)
+    home[idx] = world.model.home_q()[idx]
+    return home
 
 
 def _held_obstacle(world, obj: str, ee: str, q_now: np.ndarray, q_then: np.ndarray):
