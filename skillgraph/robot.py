@@ -162,10 +162,10 @@ class GraspSpec(_Strict):
 
 # The grasp conventions of a profile that declares none (the humanoid's, robots/humanoid/README.md):
 # the ee frame has +z out of the palm toward the object and +y along the axis of a side-grasped
-# can. A top grasp holds the frame 6 cm above the table: a pre-shaped hand's fingers and thumb
-# reach about 5 cm below it.
+# can. A side grasp closes 61 mm up the object (half way up a shorter one). A top grasp holds the
+# frame 6 cm above the table: a pre-shaped hand's fingers and thumb reach about 5 cm below it.
 DEFAULT_GRASPS: dict[str, GraspSpec] = {
-    "side": GraspSpec(axis_local=(0, 1, 0), axis_world=(0, 0, -1), either_sign=True, height_m=0.06),
+    "side": GraspSpec(axis_local=(0, 1, 0), axis_world=(0, 0, -1), either_sign=True, height_m=0.061),
     "top": GraspSpec(axis_local=(0, 0, 1), axis_world=(0, 0, -1), height_m=0.06),
 }
 

@@ -53,7 +53,7 @@ def _modes(d, case_for, case_world, expert_cls) -> list[dict]:
         sign = 1.0 if e.arm == "right" else -1.0
         nominal = math.atan2(pos[1] - shoulder[1], pos[0] - shoulder[0]) + sign * math.radians(60)
         yaw = math.atan2(t[1, 2], t[0, 2])
-        height = top.min() + min(0.061, 0.5 * (top.max() - top.min()))
+        height = side_grasp_height(profile, e.arm, top.min(), top.max())
         out.append({"seed": e.seed, "arm": e.arm, "x": float(pos[0]), "y": float(pos[1]),
                     "k": round(math.remainder(yaw - nominal, 2 * math.pi) / math.radians(15)),
                     "thumb": "up" if t[2, 1] * -sign > 0 else "down",

@@ -124,7 +124,7 @@ class ExpertPolicy:
         """
         shoulder = world.model.frame_pose(world.q_full(), world.profile.arms[arm].joints[0])[:3, 3]
         sign = 1.0 if arm == "right" else -1.0
-        height = bottom_z + min(0.061, 0.5 * (top_z - bottom_z))
+        height = side_grasp_height(world.profile, arm, bottom_z, top_z)
         nominal = math.atan2(centre[1] - shoulder[1], centre[0] - shoulder[0]) + sign * math.radians(60)
         y_axis = np.array([0.0, 0.0, -sign])
         for k in sorted(range(-12, 12), key=abs):
@@ -468,6 +468,13 @@ def _most_common(reasons: list[str], n: int) -> list[str]:
         kinds.setdefault(r.split(" (")[0], []).append(r)
     ranked = sorted(kinds.values(), key=len, reverse=True)[:n]
     return [f"{rs[0]} (x{len(rs)})" if len(rs) > 1 else rs[0] for rs in ranked]
+
+
+def side_grasp_height(profile, arm: str, bottom_z: float, top_z: float) -> float:
+    """World height of a side grasp's frame on an object spanning ``bottom_z .. top_z``: the
+    profile's side-grasp height above the object's bottom, or half way up a shorter object."""
+    spec = profile.arms[arm].grasp("side_grasp", "side")
+    return bottom_z + min(spec.height_m, 0.5 * (top_z - bottom_z))
 
 
 def _holds(world, obj: str, ee: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float]]:

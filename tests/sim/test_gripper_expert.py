@@ -62,6 +62,30 @@ def test_a_gripper_holds_a_low_object_from_above_over_its_height():
     assert _heights("desktop", "lift_up", "coke") == want
 
 
+def _side_heights(profile, obj: str = "fanta") -> set[float]:
+    w = SimWorld(profile, scene_spec("bar").only(obj), 0)
+    try:
+        corners = w.scene.box_corners(obj)[:, 2]
+        centre = np.asarray(w.scene.pose(obj).position)
+        poses = ExpertPolicy.side_poses(w, "right", centre, corners.min(), corners.max())
+        return {round(float(p[2, 3] - corners.min()), 4) for p in poses}
+    finally:
+        w.close()
+
+
+def test_side_grasps_close_at_the_profiles_side_grasp_height():
+    profile = load_robot("desktop")
+    arm = profile.arms["right"]
+    spec = arm.grasp("side_grasp", "side")
+    lowered = arm.model_copy(update={"grasps": {**arm.grasps, "side_grasp": spec.model_copy(
+        update={"height_m": spec.height_m - 0.01})}})
+    moved = profile.model_copy(update={"arms": {**profile.arms, "right": lowered}})
+    # the expert's steps (+1.5 cm, -1.2 cm) around the declared height (lowered: half way up the
+    # 12 cm can caps it), 1 cm lower when the profile says so
+    assert round(spec.height_m, 4) in _side_heights(profile)
+    assert _side_heights(moved) == {round(h - 0.01, 4) for h in _side_heights(profile)}
+
+
 def test_yawed_holds_turn_the_hand_about_the_object():
     ee = np.eye(4)
     ee[:3, :3] = np.diag([1.0, -1.0, -1.0])  # palm down
