@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from skillgraph.demos.loading import Demos, load_demos
 from skillgraph.errors import CheckpointError, UnknownNameError
 
@@ -86,24 +88,57 @@ def dataset_source(data: str | Path) -> str:
         return path.as_posix()
 
 
+#: the most episodes (share) whose object the grounding may miss before training is refused
+MAX_UNGROUNDED_SHARE = 0.25
+
+
 def with_regions(d: Demos, kind: str, grounding=None) -> Demos:
     """``d`` with the target channel's regions: each episode's object grounded in its frame.
 
+    An episode whose object the planner does not find in its frame is left out, with a warning:
+    a grounded policy cannot be told what to act on there (on the desktop's overhead camera, a
+    can right under the lens shows only its silver lid). Up to :data:`MAX_UNGROUNDED_SHARE`.
+
     Raises:
-        DatasetError: the grounding found the object in no percept of some frame.
+        DatasetError: the grounding missed the object in more frames than that.
 
     """
     import dataclasses
+    import warnings
 
     from skillgraph.policy.errors import DatasetError
-    from skillgraph.policy.grounding import GroundingError, dataset_regions
+    from skillgraph.policy.grounding import dataset_regions
+    from skillgraph.policy.metadata import GroundingConfig
 
-    try:
-        regions = dataset_regions(d.dataset.frames, [e.object for e in d.episodes], kind,
-                                  grounding)
-    except GroundingError as e:
-        raise DatasetError(f"{d.root}: {e}") from None
-    return d._replace(dataset=dataclasses.replace(d.dataset, regions=regions))
+    regions, missing = dataset_regions(d.dataset.frames, [e.object for e in d.episodes], kind,
+                                       grounding)
+    planner = (grounding or GroundingConfig()).planner
+    if len(missing) > MAX_UNGROUNDED_SHARE * len(d.episodes):
+        i, why = next(iter(missing.items()))
+        raise DatasetError(
+            f"{d.root}: the {planner} planner found the skill's object in only "
+            f"{len(d.episodes) - len(missing)} of {len(d.episodes)} frames (e.g. seed "
+            f"{d.seeds[i]}: {why})")
+    for i, why in missing.items():
+        warnings.warn(f"seed {d.seeds[i]} left out: the {planner} planner does not find the "
+                      f"{d.episodes[i].object} in its frame ({why})", stacklevel=2)
+    d = d._replace(dataset=dataclasses.replace(d.dataset, regions=regions))
+    return subset(d, [i for i in range(len(d.episodes)) if i not in missing])
+
+
+def subset(d: Demos, keep: list[int]) -> Demos:
+    """``d`` reduced to the samples at ``keep`` (in order)."""
+    import dataclasses
+
+    if len(keep) == len(d.episodes):
+        return d
+    ds = d.dataset
+    take = np.asarray(keep, dtype=int)
+    fields = {f: (None if getattr(ds, f) is None else getattr(ds, f)[take])
+              for f in ("frames", "targets", "mask", "regions")}
+    ids = None if ds.ids is None else tuple(ds.ids[i] for i in keep)
+    return d._replace(dataset=dataclasses.replace(ds, ids=ids, **fields),
+                      seeds=[d.seeds[i] for i in keep], episodes=[d.episodes[i] for i in keep])
 
 
 def train_skill(skill: str, robot: str = "humanoid", data_dir: str | Path | None = None,

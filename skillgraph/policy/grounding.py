@@ -75,16 +75,18 @@ def target_region(rgb: np.ndarray, obj: str, kind: str, config: GroundingConfig 
 
 
 def dataset_regions(frames: np.ndarray, objects: list[str], kind: str,
-                    config: GroundingConfig | None = None) -> np.ndarray:
-    """(N, H, W) float32 region maps of ``objects[i]`` in ``frames[i]`` (one planner for all)."""
+                    config: GroundingConfig | None = None) -> tuple[np.ndarray, dict[int, str]]:
+    """(N, H, W) float32 region maps of ``objects[i]`` in ``frames[i]`` (one planner for all),
+    and ``{i: why}`` for the frames in which it was not found (their maps are zero)."""
     from skillgraph.registry import planners
 
     cfg = config or GroundingConfig()
     planner = planners.get(cfg.planner)()
-    out = np.empty(frames.shape[:3], np.float32)
+    out = np.zeros(frames.shape[:3], np.float32)
+    missing: dict[int, str] = {}
     for i, (f, o) in enumerate(zip(frames, objects, strict=True)):
         try:
             out[i] = target_region(f, o, kind, cfg, planner=planner)
         except GroundingError as e:
-            raise GroundingError(o, cfg.planner, f"not found in frame {i} ({e.got})") from None
-    return out
+            missing[i] = e.got
+    return out, missing

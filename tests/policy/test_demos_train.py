@@ -105,6 +105,42 @@ def test_a_target_channel_needs_the_object_in_the_frames(data, tmp_path):
         fit(data, tmp_path / "t", demos=8, config=cfg)
 
 
+def test_frames_whose_object_is_not_found_are_left_out_up_to_a_quarter(data, monkeypatch):
+    import numpy as np
+
+    from skillgraph.demos.loading import load_demos
+    from skillgraph.demos.training import with_regions
+    from skillgraph.policy import grounding
+
+    d = load_demos(data, limit=8)
+    frames = d.dataset.frames
+
+    def found_except(*unseen):
+        calls = iter(range(len(frames)))   # frames are grounded in order
+
+        def region(rgb, obj, kind, *a, **kw):
+            i = next(calls)
+            assert np.array_equal(rgb, frames[i])
+            if d.seeds[i] in unseen:
+                raise grounding.GroundingError(obj, "rule_based", "no 'fanta' in view")
+            return np.full(rgb.shape[:2], i / 10, np.float32)
+        return region
+
+    monkeypatch.setattr(grounding, "target_region", found_except(3))
+    with pytest.warns(UserWarning, match="seed 3 left out: the rule_based planner does not find the .* in view"):
+        kept = with_regions(d, "box")
+    assert kept.seeds == [s for s in d.seeds if s != 3] and len(kept.dataset) == 7
+    # each kept sample keeps its own frame, target and region
+    for k, s in enumerate(kept.seeds):
+        i = d.seeds.index(s)
+        assert np.array_equal(kept.dataset.frames[k], frames[i])
+        assert np.array_equal(kept.dataset.targets[k], d.dataset.targets[i])
+        assert kept.dataset.regions[k].max() == np.float32(i / 10) and kept.episodes[k].seed == s
+    monkeypatch.setattr(grounding, "target_region", found_except(1, 3, 6))
+    with pytest.raises(DatasetError, match="found the skill's object in only 5 of 8 frames"):
+        with_regions(d, "box")
+
+
 def test_input_presets():
     from skillgraph.demos.training import preset
 
