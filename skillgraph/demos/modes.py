@@ -66,6 +66,7 @@ def checkpoint_errors(root: str | Path, checkpoint: str | Path) -> dict:
     from skillgraph.demos.loading import load_demos
     from skillgraph.demos.mirroring import mirror_demos
     from skillgraph.demos.training import with_regions
+    from skillgraph.demos.wrist import canonical_demos
     from skillgraph.kinematics.model import RobotModel
     from skillgraph.policy import load_checkpoint
     from skillgraph.registry import load_robot
@@ -77,6 +78,7 @@ def checkpoint_errors(root: str | Path, checkpoint: str | Path) -> dict:
         d = with_regions(d, policy.contract.target, policy.contract.grounding)
     if policy.meta.mirrored_arms:
         d, _ = mirror_demos(d, profile, canonical=_canonical(policy, profile))
+    d, _ = canonical_demos(d, profile)   # as training saw them
     ids = list(d.dataset.ids)
     val = [ids.index(i) for i in policy.meta.dataset.val_ids]
     train = [i for i in range(len(ids)) if i not in val]

@@ -182,6 +182,7 @@ def train_skill(skill: str, robot: str = "humanoid", data_dir: str | Path | None
     """
     from skillgraph.demos.collecting import default_dir
     from skillgraph.demos.mirroring import check_mirror_symmetry, mirror_demos
+    from skillgraph.demos.wrist import canonical_demos
     from skillgraph.policy import RASNetConfig, TrainConfig, train
     from skillgraph.registry import load_robot, skills
 
@@ -204,6 +205,7 @@ def train_skill(skill: str, robot: str = "humanoid", data_dir: str | Path | None
     if targets == "mirrored" or (targets == "auto" and check_mirror_symmetry(profile) is None):
         d, mirrored = mirror_demos(d, profile)
         cfg = RASNetConfig.model_validate({**cfg.model_dump(), "output_dim": len(d.joint_names)})
+    d, _ = canonical_demos(d, profile)   # one wrist solution per grasp (skillgraph.demos.wrist)
     result = train(d.dataset, cfg, out, robot=profile.name, skill=skill,
                    joint_names=d.joint_names, train_config=tcfg, resume=resume,
                    progress=progress,
