@@ -442,12 +442,20 @@ class RuleBasedPlanner(Planner):
         obj = target.name
         held = [p for p in context.state if isinstance(p, Holding) and p.obj == obj]
         if held:
+            arm = held[0].arm
             trace.append(
-                TraceStep(step="skip", detail=f"already holding {obj} in the {held[0].arm} hand")
+                TraceStep(step="skip", detail=f"already holding {obj} in the {arm} hand")
             )
-            return prev
+            # re-planning after a failed pass: the hand that holds it may not reach the recipient
+            recipient_y = self._recipient_y(recipient, obs)
+            taker = None if recipient_y is None else ("right" if recipient_y <= 0 else "left")
+            if taker is None or taker == arm:
+                return prev
+            return self._pass(g, prev, obj, arm, taker, self._regrasp(obj, taker, context.state),
+                              trace)
         desc, verdict, mask = self._percept(target, obs, trace, clock, seen)
-        percepts[obj] = Percept(obj, desc.box, mask, verdict.shape)
+        percepts[obj] = Percept(obj, desc.box, mask, verdict.shape,
+                                desc.foot_xy_m if desc.on_table else None)
         with clock.stage("approach"):
             if self.config.geometry:
                 foot = desc.foot_xy_m if desc.on_table else None
@@ -518,7 +526,24 @@ class RuleBasedPlanner(Planner):
             return node
         return self._pass(g, node, obj, arm, taker, best.skill, trace)
 
-    def _pass(self, g: SkillGraph, prev: str, obj: str, arm: str, taker: str, grasp: str,
+    @staticmethod
+    def _regrasp(obj: str, arm: str, state: State) -> str:
+        """The grasp ``arm`` takes a held ``obj`` with once it is put down for a pass: the best
+        skill for its known shape standing on the table with both approaches clear (what the
+        place promises)."""
+        shape = next((p.shape for p in state if isinstance(p, ShapeIs) and p.obj == obj),
+                     "unknown")
+        facts = {ShapeIs(obj, shape), OnTable(obj), HandEmpty(arm), Present("hand"),
+                 ApproachClear(obj, "side"), ApproachClear(obj, "top")}
+        if shape == "cylindrical":
+            facts.add(Upright(obj))
+        ranked = [s for s in score_skills(obj, arm, State(facts), 1.0) if s.feasible]
+        if not ranked:
+            raise PlanningError(f"no registered skill can take the {obj} ({shape}) back up "
+                                f"with the {arm} hand after passing it over")
+        return ranked[0].skill
+
+    def _pass(self, g: SkillGraph, prev: str | None, obj: str, arm: str, taker: str, grasp: str,
               trace: list[TraceStep]) -> str:
         """The arm that reaches the object is not the one that reaches the recipient: put the
         object down in the middle, where both arms reach, and take it with the other hand."""
@@ -532,7 +557,7 @@ class RuleBasedPlanner(Planner):
             f"middle, the {taker} hand takes it"), data={"from": arm, "to": taker}))
         approach = getattr(skills.get(grasp), "approach", "side")  # what the second grasp needs
         put = g.add("place", {"obj": obj, "arm": arm, "region": "middle", "toward": taker,
-                              "approach": approach, "then": grasp}, after=[prev])
+                              "approach": approach, "then": grasp}, after=[prev] if prev else [])
         return g.add(grasp, {"obj": obj, "arm": taker}, after=[put])
 
     # -- goals ---------------------------------------------------------------------------------------

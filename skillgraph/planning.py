@@ -55,6 +55,7 @@ class Percept(NamedTuple):
     box: tuple[int, int, int, int]  # x1, y1, x2, y2 in pixels, exclusive end
     mask: Any  # bool HxW numpy array, or None when the planner made no mask
     shape: str | None = None
+    foot_xy_m: tuple[float, float] | None = None  # where it stands on the table (world xy), if measured
 
 
 class Plan(BaseModel):

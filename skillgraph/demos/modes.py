@@ -35,6 +35,7 @@ def episode_modes(root: str | Path) -> list[dict]:
 
 def _modes(d, case_for, case_world, expert_cls) -> list[dict]:
     from skillgraph.registry import load_robot
+    from skillgraph.sim.expert import side_grasp_height
 
     profile = load_robot(d.manifest.robot)
     out = []

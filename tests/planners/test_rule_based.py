@@ -213,3 +213,23 @@ def test_a_grasp_refused_for_one_arm_is_tried_with_the_other_and_passed_over():
     place = again.graph.nodes()[1]
     assert place.params["then"] == "lift_up" and place.params["toward"] == "right"
     assert any(t.step == "recover" for t in again.trace)
+
+
+@pytest.mark.parametrize("shape, grasp", [("cylindrical", "side_grasp"), ("crushed", "lift_up")])
+def test_re_planning_with_the_object_in_the_hand_that_cannot_deliver_passes_it_over(shape, grasp):
+    """A pass failed after the left hand took the object (the place was refused): the plan from
+    there puts it down again for the right hand, which takes it with the grasp its shape needs."""
+    from skillgraph import HandEmpty, Holding, ShapeIs, State
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.world import SimWorld
+
+    world = SimWorld(load_robot("humanoid"), "bar", 3)
+    try:
+        obs = world.observe()
+        state = State({Holding("left", "fanta"), HandEmpty("right"), ShapeIs("fanta", shape)})
+        plan = RuleBasedPlanner().plan("I want Fanta", obs, PlanningContext(state=state))
+    finally:
+        world.close()
+    chain = [(n.skill, n.params.get("arm")) for n in plan.graph.nodes()]
+    assert chain == [("place", "left"), (grasp, "right"), ("deliver", "right")]
+    assert plan.graph.nodes()[0].params["then"] == grasp
