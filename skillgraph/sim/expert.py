@@ -345,10 +345,12 @@ class ExpertPolicy:
         others = table_neighbours(world, params.obj)
         if params.region == "middle":
             # the strip both arms reach, centre first: toward the taker's side the giving arm
-            # folds its elbow into the torso (the taker's own reach is checked below)
+            # folds its elbow into the torso (the taker's own reach is checked below), but with
+            # a tall can in the middle the spots within 12 cm all had the forearm over it
+            # (humanoid, bar seed 6): 18 cm either side, nearest the centre first
             want = np.array([0.5 * sum(ws.x_m), 0.0])
             spots = [np.array([x, y]) for x in np.arange(ws.x_m[0] + 0.03, ws.x_m[1] - 0.02, 0.03)
-                     for y in np.arange(-0.12, 0.1201, 0.03)]
+                     for y in np.arange(-0.18, 0.1801, 0.03)]
         else:
             want = obj[:2]
             spots = [np.array([x, y]) for x in np.arange(ws.x_m[0], ws.x_m[1] + 1e-9, 0.03)
