@@ -285,6 +285,10 @@ class RobotProfile(_Strict):
     def joint_limits(self, joint: str) -> JointLimits:
         return self.limits.joints.get(joint, self.limits.default)
 
+    def hand_of(self, arm: str) -> HandSpec:
+        """The hand ``arm`` carries."""
+        return self.hands[self.arms[arm].hand]
+
     @cached_property
     def urdf_joints(self) -> dict[str, tuple[str, float, float]]:
         """Non-fixed URDF joints: name -> (type, lower, upper)."""

@@ -66,7 +66,7 @@ class RecordingPolicy:
         arm_joints = list(arms[kp.arm].joints)
         key = dict(start)
         key.update({j: float(v) for j, v in zip(arm_joints, kp.q_arm, strict=True)})
-        hand = world.profile.hands[arms[kp.arm].hand].joints
+        hand = world.profile.hand_of(kp.arm).joints
         self.take = Take(obs.rgb, obs.camera, kp, arm_joints, key, start,
                          arm_joints + list(hand), t0)
         self._sample(world)  # the configuration the skill starts from

@@ -54,7 +54,7 @@ def wrist_symmetries(profile, arm: str, model=None, samples: int = 8) -> tuple[b
         turned = t[:3, :3] @ np.diag([-1.0, -1.0, 1.0])
         half &= bool(np.abs(th[:3, :3] - turned).max() < TOLERANCE
                      and np.abs(th[:3, 3] - t[:3, 3]).max() < TOLERANCE)
-    return flip, half and profile.hands[spec.hand].is_gripper
+    return flip, half and profile.hand_of(arm).is_gripper
 
 
 def _within(v: float, lo: float, hi: float) -> float | None:

@@ -150,7 +150,7 @@ class ExpertPolicy:
         for other in free:  # e.g. the giver, which goes home after putting the object down
             for j in world.profile.arms[other].joints:
                 seed[world.model.index(j)] = world.profile.home.get(j, 0.0)
-        hand = world.profile.hands[world.profile.arms[arm].hand]
+        hand = world.profile.hand_of(arm)
         preshape = skill.preshape if skill.preshape in hand.postures else "open"
         back = GraspMotion.approaches_m[-1]
         params = SimpleNamespace(obj=obj, arm=arm)
@@ -539,7 +539,7 @@ def _yawed_holds(ee: np.ndarray, goal_obj: np.ndarray, offset: np.ndarray, axis_
 def _has_gripper(world, arm: str) -> bool:
     """Whether ``arm`` carries a parallel-jaw gripper (else a dexterous hand, the humanoid's):
     the grasp heights from above differ, the grasp frames' axes do not."""
-    return world.profile.hands[world.profile.arms[arm].hand].is_gripper
+    return world.profile.hand_of(arm).is_gripper
 
 
 def _rotation_x(a: float) -> np.ndarray:

@@ -107,7 +107,7 @@ class MotionBehaviour(Behaviour):
     def hand_to(self, arm: str, posture: str, seconds: float = 0.6, force_scale: float = 1.0):
         """Move the arm's hand to a named posture over ``seconds`` (linear in joint space)."""
         w = self.world
-        hand = w.profile.hands[w.profile.arms[arm].hand]
+        hand = w.profile.hand_of(arm)
         start = w.robot.q_array(hand.joints)
         goal = np.array(hand.postures[posture])
         n = max(1, round(seconds * w.profile.control_rate_hz))
@@ -124,7 +124,7 @@ class MotionBehaviour(Behaviour):
         once every closing joint has stopped or arrived, all squeeze ``squeeze`` (a fraction
         of their whole closing) further."""
         w = self.world
-        hand = w.profile.hands[w.profile.arms[arm].hand]
+        hand = w.profile.hand_of(arm)
         start = w.robot.q_array(hand.joints)
         goal = np.array(hand.postures[posture])
         body = w.scene[obj].body
@@ -315,13 +315,13 @@ class _HeldChecks(_Checks):
 def _carry_checks(world, arm: str, obj: str) -> _Checks:
     """Checks for carrying ``obj`` to the human hand: with a parallel gripper, the held object
     too (:class:`_HeldChecks`); the humanoid's carries are checked as they always were."""
-    if world.profile.hands[world.profile.arms[arm].hand].is_gripper:
+    if world.profile.hand_of(arm).is_gripper:
         return _HeldChecks(world, arm, obj, touch=(obj,), skip=(obj,))
     return _Checks(world, touch=(obj,), skip=(obj,))
 
 
 def _with_posture(world, q: np.ndarray, arm: str, posture: str) -> np.ndarray:
-    hand = world.profile.hands[world.profile.arms[arm].hand]
+    hand = world.profile.hand_of(arm)
     q = q.copy()
     for j, v in zip(hand.joints, hand.postures[posture], strict=True):
         q[world.model.index(j)] = v
@@ -501,7 +501,7 @@ class GraspMotion(MotionBehaviour):
         preshape = self.skill.preshape or "open"
         start = w.q_full()  # the arm travels with the hand as it is, pre-shapes at the pre-grasp
         ee = w.profile.arms[arm].ee_frame
-        travel = {j: start[w.model.index(j)] for j in w.profile.hands[w.profile.arms[arm].hand].joints}
+        travel = {j: start[w.model.index(j)] for j in w.profile.hand_of(arm).joints}
 
         def as_travel(q):
             q = q.copy()
@@ -596,7 +596,7 @@ class GraspMotion(MotionBehaviour):
         allowed): on ALOHA a wrist rose into the human hand hovering over the table and the can
         stayed 3 cm up. Gated to grippers so the humanoid's grasps stay as they were."""
         w = self.world
-        gripper = w.profile.hands[w.profile.arms[arm].hand].is_gripper
+        gripper = w.profile.hand_of(arm).is_gripper
         problems = ["lift pose unreachable"]
         for lift in self.lifts_m:
             q = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, lift], key_ee)], q_key)
