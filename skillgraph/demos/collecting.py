@@ -86,6 +86,11 @@ def record_episode(case: Case, seed: int, profile, skill: str) -> Recorded:
         t, q = recorder.trajectory()
         kp = take.key_pose
         h, w = take.frame.shape[:2]
+        nominal = None if take.nominal is None else KeyPoseRecord(
+            arm=take.nominal.arm, joint_names=take.arm_joints,
+            q_rad=[float(v) for v in take.nominal.q_arm], source=take.nominal.source,
+            info={k: v for k, v in take.nominal.info.items()
+                  if isinstance(v, str | int | float | None)})
         ep = Episode(
             skill=skill, robot=profile.name, seed=seed, object=case.obj, arm=kp.arm,
             scene=case.scene, case=case.name, chain=list(case.chain), camera=take.camera,
@@ -94,7 +99,7 @@ def record_episode(case: Case, seed: int, profile, skill: str) -> Recorded:
                                    q_rad=[float(v) for v in kp.q_arm], source=kp.source,
                                    info={k: v for k, v in kp.info.items()
                                          if isinstance(v, str | int | float | None)}),
-            key_config=take.key_config, start_config=take.start_config,
+            nominal_pose=nominal, key_config=take.key_config, start_config=take.start_config,
             trajectory_joints=take.joints, trajectory_steps=len(t),
             trajectory_seconds=float(t[-1]) if len(t) else 0.0,
             sim_seconds=world.client.time_s, wall_seconds=time.perf_counter() - t_wall,

@@ -110,6 +110,10 @@ def train_cmd(
         "--targets", help="mirrored: the moving arm's joints, the other arm's episodes "
         "mirrored into one arm (a mirror-symmetric robot); arms: every arm's joints, the "
         "moving arm's fitted; auto (default): mirrored where the robot allows it.")] = "auto",
+    labels: Annotated[str, typer.Option(
+        "--labels", help="nominal: the demonstrator's clutter-free key pose (the run-time "
+        "search turns it away from clutter); executed: the one it took; auto (default): "
+        "nominal where every episode records it.")] = "auto",
     as_json: JsonOpt = False,
 ) -> None:
     """Train a skill's RASNet-GMM checkpoint on collected demonstrations."""
@@ -120,19 +124,22 @@ def train_cmd(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         res, d = train_skill(skill, robot, data, out_dir, demos, epochs, resume, overwrite,
-                             progress=not as_json, input=input, targets=targets)
+                             progress=not as_json, input=input, targets=targets,
+                             labels=labels)
     for w in caught:
         err.print(f"[yellow]warning: {w.message}[/]", highlight=False)
     m = res.policy.meta.metrics
     summary = {"checkpoint": str(res.checkpoint), "demos": len(d.dataset), "data": str(d.root),
-               "joints": d.joint_names, "epochs_run": res.epochs_run, "best_epoch": res.best_epoch,
+               "joints": d.joint_names, "labels": d.labels, "epochs_run": res.epochs_run,
+               "best_epoch": res.best_epoch,
                "best_val_loss": res.best_val_loss, "stopped_early": res.stopped_early,
                "val_rmse_rad": m.get("val_rmse_rad"), "seconds": res.seconds,
                "dataset_hash": res.policy.meta.dataset.hash}
     if as_json:
         _print_json(summary)
         return
-    out.print(f"checkpoint {res.checkpoint}: {len(d.dataset)} demos, {res.epochs_run} epochs "
+    out.print(f"checkpoint {res.checkpoint}: {len(d.dataset)} demos ({d.labels} key poses), "
+              f"{res.epochs_run} epochs "
               f"(best {res.best_epoch}, val loss {res.best_val_loss:.4f}, a_in RMSE "
               f"{m.get('val_rmse_rad', float('nan')):.3f} rad), {res.seconds:.0f} s")
 

@@ -9,7 +9,8 @@ A dataset folder::
     episodes/seed-000012/         one successful demonstration, renamed into place complete
         frame.png                 the head camera's RGB frame just before the skill started
         episode.json              :class:`Episode`: seed, object, arm, the key pose (the arm's
-                                  joint targets, rad), every arm joint at the key pose and at
+                                  joint targets, rad) and the clutter-free one the
+                                  demonstrator would take, every arm joint at the key pose and at
                                   the start, the trajectory's joint names, timings, versions
         trajectory.safetensors    ``t`` (T,) simulated seconds since the skill started and
                                   ``q`` (T, J) rad: the arm's and its hand's joints after every
@@ -70,6 +71,10 @@ class Episode(_Strict):
     camera: str
     frame_size: tuple[int, int]  # (width, height) px of frame.png
     key_pose: KeyPoseRecord
+    # the key pose the demonstrator would take with nothing else on the table (its first
+    # candidate, objects ignored; ExpertPolicy.nominal_key_pose), same arm; None in datasets
+    # collected before it was recorded, or where it is out of reach
+    nominal_pose: KeyPoseRecord | None = None
     key_config: dict[str, float]  # every arm joint at the key pose (rad)
     start_config: dict[str, float]  # every arm joint when the skill started (rad)
     trajectory_joints: list[str]

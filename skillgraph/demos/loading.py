@@ -7,6 +7,12 @@ objects on both sides of the table. The dataset's ``mask`` marks the moving arm'
 demonstrated values: training fits those (``TrainConfig.masked_loss``), since the arm is the
 planner's choice, known before the policy runs, and the other arm's joints are simply where they
 are; the policy adapter takes the joints of the arm the skill runs on.
+
+``labels`` picks the moving arm's target: ``executed``, the key pose the demonstrator took;
+``nominal``, the one it would take with nothing else on the table (``Episode.nominal_pose``):
+the executed one also turns away from clutter, which the frame shows only indirectly, and a
+regressor averages those turns into poses that are none of them. ``auto``: ``nominal`` where
+every episode has it (datasets collected before it was recorded do not), else ``executed``.
 """
 
 from __future__ import annotations
@@ -40,6 +46,11 @@ class Demos(NamedTuple):
     episodes: list[Episode]
     manifest: Manifest
     root: Path
+    labels: str = "executed"  # the moving arm's targets: "executed" or "nominal"
+
+
+#: ``load_demos(labels=...)`` and ``skillgraph train --labels``
+LABELS = ("auto", "nominal", "executed")
 
 
 def target_joints(episodes: list[Episode]) -> list[str]:
@@ -51,13 +62,19 @@ def target_joints(episodes: list[Episode]) -> list[str]:
 
 
 def load_demos(root: str | Path, skill: str | None = None, robot: str | None = None,
-               limit: int | None = None) -> Demos:
+               limit: int | None = None, labels: str = "executed") -> Demos:
     """Read the dataset at ``root``; ``limit`` keeps the first episodes by seed.
 
     Raises:
-        DatasetError: no dataset, another skill or robot, too few episodes, or a bad file.
+        DatasetError: no dataset, another skill or robot, too few episodes, a bad file, or
+            ``labels="nominal"`` with an episode that has no nominal pose.
+        UnknownNameError: ``labels`` is not one of :data:`LABELS`.
 
     """
+    if labels not in LABELS:
+        from skillgraph.errors import UnknownNameError
+
+        raise UnknownNameError("label form", labels, LABELS)
     root = Path(root)
     m = read_manifest(root)
     if skill is not None and m.skill != skill:
@@ -77,6 +94,13 @@ def load_demos(root: str | Path, skill: str | None = None, robot: str | None = N
     if len(sizes) > 1:
         raise DatasetError(f"{root}: frames of different sizes {sorted(sizes)}")
     episodes = [f.episode for f in files]
+    lacking = [e.seed for e in episodes if e.nominal_pose is None]
+    if labels == "auto":
+        labels = "executed" if lacking else "nominal"
+    elif labels == "nominal" and lacking:
+        raise DatasetError(f"{root}: episode seed {lacking[0]} has no nominal pose ({len(lacking)} "
+                           "of the episodes lack one: collected before it was recorded, or out "
+                           "of reach); collect again or train on the executed poses")
     joints = target_joints(episodes)
     targets = np.empty((len(files), len(joints)))
     mask = np.zeros(targets.shape, bool)
@@ -85,7 +109,10 @@ def load_demos(root: str | Path, skill: str | None = None, robot: str | None = N
         missing = [j for j in joints if j not in e.key_config]
         if missing:
             raise DatasetError(f"{root}: episode seed {e.seed} lacks joint {missing[0]!r}")
-        targets[i] = [e.key_config[j] for j in joints]
+        config = dict(e.key_config)
+        if labels == "nominal":
+            config.update(zip(e.nominal_pose.joint_names, e.nominal_pose.q_rad, strict=True))
+        targets[i] = [config[j] for j in joints]
     ds = DemoDataset(np.stack([f.frame for f in files]), targets,
                      ids=tuple(r.episode for r in kept), mask=mask)
-    return Demos(ds, joints, [r.seed for r in kept], episodes, m, root)
+    return Demos(ds, joints, [r.seed for r in kept], episodes, m, root, labels)

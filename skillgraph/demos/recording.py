@@ -1,8 +1,9 @@
 """Recording what the expert does: the frame before a skill, its key pose, its joint trajectory.
 
 :class:`RecordingPolicy` wraps a policy (the scripted expert). When the recorded skill asks for
-its key pose it renders the head camera first, delegates, and keeps the frame, the proposal and
-the configuration of every arm; from then on it samples the arm's and hand's joints after every
+its key pose it renders the head camera first, asks the policy for its clutter-free choice (the
+expert's ``nominal_key_pose``, where it has one), delegates, and keeps the frame, both proposals
+and the configuration of every arm; from then on it samples the arm's and hand's joints after every
 control step (it wraps the world's ``step``), until the episode ends. A refused or retried
 invocation of the skill starts the take over, so the take is always that of the last invocation,
 the one whose outcome the executor reports.
@@ -21,6 +22,7 @@ class Take(NamedTuple):
     frame: np.ndarray  # (H, W, 3) uint8 RGB, rendered just before the key pose was chosen
     camera: str
     key_pose: object  # the policy's KeyPose (arm, q_arm, source, info)
+    nominal: object  # the demonstrator's clutter-free KeyPose (None: it has none, or unreachable)
     arm_joints: list[str]  # the arm's joints, in the profile's order
     key_config: dict[str, float]  # every arm joint at the key pose (rad)
     start_config: dict[str, float]  # every arm joint when the skill started (rad)
@@ -62,12 +64,16 @@ class RecordingPolicy:
         everything = [j for a in arms.values() for j in a.joints]
         start = world.robot.q(everything)
         t0 = world.client.time_s
+        nominal = getattr(self.inner, "nominal_key_pose", None)
+        nominal = nominal(skill, params, world) if nominal is not None else None
         kp = self.inner.key_pose(skill, params, world, check)
         arm_joints = list(arms[kp.arm].joints)
         key = dict(start)
         key.update({j: float(v) for j, v in zip(arm_joints, kp.q_arm, strict=True)})
         hand = world.profile.hand_of(kp.arm).joints
-        self.take = Take(obs.rgb, obs.camera, kp, arm_joints, key, start,
+        if nominal is not None and nominal.arm != kp.arm:
+            nominal = None
+        self.take = Take(obs.rgb, obs.camera, kp, nominal, arm_joints, key, start,
                          arm_joints + list(hand), t0)
         self._sample(world)  # the configuration the skill starts from
         return kp

@@ -145,7 +145,7 @@ def train_skill(skill: str, robot: str = "humanoid", data_dir: str | Path | None
                 out_dir: str | Path | None = None, demos: int | None = None,
                 epochs: int = 300, resume: bool = False, overwrite: bool = False,
                 config=None, train_config=None, progress: bool = True,
-                input: str = "grounded", targets: str = "auto"):
+                input: str = "grounded", targets: str = "auto", labels: str = "auto"):
     """Train ``skill``'s checkpoint for ``robot`` on collected demonstrations.
 
     Args:
@@ -169,6 +169,9 @@ def train_skill(skill: str, robot: str = "humanoid", data_dir: str | Path | None
             that is not mirror symmetric); ``arms``: every arm's joints, the moving arm's
             masked in (``load_demos``); ``auto`` (default): ``mirrored`` where the robot is
             mirror symmetric, else ``arms``.
+        labels: the moving arm's targets (``skillgraph.demos.loading``): ``nominal``, the
+            demonstrator's clutter-free key pose; ``executed``, the one it took; ``auto``
+            (default): ``nominal`` where every episode records it.
 
     Returns:
         ``(TrainResult, Demos)``.
@@ -192,7 +195,7 @@ def train_skill(skill: str, robot: str = "humanoid", data_dir: str | Path | None
     data = Path(data_dir) if data_dir is not None else default_dir(skill, profile.name)
     out = Path(out_dir) if out_dir is not None else default_out(sk, profile.name)
     _check_out(out, overwrite)
-    d: Demos = load_demos(data, skill=skill, robot=profile.name, limit=demos)
+    d: Demos = load_demos(data, skill=skill, robot=profile.name, limit=demos, labels=labels)
     cfg = (config or model_preset).model_copy(update={"output_dim": len(d.joint_names)})
     cfg = RASNetConfig.model_validate(cfg.model_dump())
     tcfg = (train_config or train_preset).model_copy(update={"epochs": epochs})
@@ -209,6 +212,7 @@ def train_skill(skill: str, robot: str = "humanoid", data_dir: str | Path | None
     result = train(d.dataset, cfg, out, robot=profile.name, skill=skill,
                    joint_names=d.joint_names, train_config=tcfg, resume=resume,
                    progress=progress,
-                   provenance={"source": dataset_source(data), "seeds": d.seeds},
+                   provenance={"source": dataset_source(data), "seeds": d.seeds,
+                               "labels": d.labels},
                    mirrored_arms=mirrored)
     return result, d

@@ -110,6 +110,8 @@ class DatasetInfo(BaseModel):
     # the scene seeds trained on, so an evaluation can refuse to run on seen scenes
     source: str | None = None
     seeds: list[int] | None = None
+    # the moving arm's targets (skillgraph.demos.loading): "executed" or "nominal" key poses
+    labels: str | None = None
 
 
 class CheckpointMeta(BaseModel):

@@ -27,6 +27,7 @@ first folder whose ``config.json`` is for ``S`` and ``R`` wins.
 
 from __future__ import annotations
 
+import itertools
 import os
 import sys
 from pathlib import Path
@@ -95,9 +96,14 @@ class RASNetSimPolicy:
     name = "rasnet"
 
     #: ``search="yaw"``: yaw steps (deg) and height offsets (m) tried, in this order, when
-    #: the check refuses the proposal (the demonstrator's steps, ``ExpertPolicy.side_poses``)
-    YAW_STEPS_DEG = (0, -15, 15, -30, 30, -45, 45)
+    #: the check refuses the proposal (the demonstrator's steps, ``ExpertPolicy.side_poses``).
+    #: Out to 120 deg: the desktop's demonstrator turned 6 of 40 side grasps by 60-105 deg
+    #: away from clutter, and a checkpoint trained on its nominal poses leaves those turns here.
+    YAW_STEPS_DEG = (0,) + tuple(s * d for d in range(15, 121, 15) for s in (-1, 1))
     HEIGHT_STEPS_M = (0.0, 0.015, -0.012)
+    #: proposals the motion's check judges at most (each costs up to seconds: continuation IK,
+    #: collision paths, maybe a path search), as the demonstrator's ``max_checked``
+    MAX_CHECKED = 40
     # a grasp from above: only up (most refused lift_up proposals had the thumb tip a few mm in
     # the table); the turn is about the vertical through the grasp point above the object
     HEIGHT_STEPS_TOP_M = (0.0, 0.006, 0.012)
@@ -214,7 +220,8 @@ class RASNetSimPolicy:
         if problems and self.search == "yaw" and approach in ("side", "top"):
             frame = world.profile.arms[arm].grasp(skill.name, approach).frame
             heights = self.HEIGHT_STEPS_M if approach == "side" else self.HEIGHT_STEPS_TOP_M
-            for deg, dz, q_alt in self._turned(world, arm, joints, q, frame, heights):
+            turns = self._turned(world, arm, joints, q, frame, heights)
+            for deg, dz, q_alt in itertools.islice(turns, self.MAX_CHECKED - 1):
                 if not check(arm, None, None, q_alt):
                     problems, turned = [], (deg, dz)
                     q_arm = np.array([q_alt[world.model.index(j)] for j in joints])

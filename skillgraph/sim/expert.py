@@ -287,6 +287,47 @@ class ExpertPolicy:
         reasons = _most_common(tried, 3) or ["no candidate pose"]
         raise InfeasibleError(f"{skill.name} of {params.obj} with the {params.arm} arm", reasons)
 
+    def nominal_key_pose(self, skill, params, world) -> KeyPose | None:
+        """The key pose this demonstrator would take with nothing else on the table.
+
+        Its first candidate (for a side grasp the comfortable approach, ``side_poses``), solved
+        by IK from the arm as it is (then from its ready pose) clear of the robot's own body and
+        the table, every object ignored; None where that pose is out of reach. A learned policy
+        is trained on it (``skillgraph train --labels nominal``): the pose the demonstrator
+        actually took also turns away from clutter (on the desktop, 16 of 41 side grasps by up
+        to 105 deg), which is not a smooth function of the frame; the run-time search turns the
+        learned proposal the same way (``RASNetSimPolicy``).
+        """
+        from skillgraph.sim.motion import _Checks, _with_posture
+
+        frame, target = next(iter(self._candidates(skill, params, world)), (None, None))
+        if target is None:
+            return None
+        if not isinstance(target, Target):
+            target = Target.pose(target)
+        checks = _Checks(world, skip=tuple(world.scene.names()))
+        preshape = skill.preshape if skill.motion == "grasp" else None
+
+        def accept(q: np.ndarray) -> bool:
+            return not checks.config(_with_posture(world, q, params.arm, preshape)
+                                     if preshape else q)
+
+        arm = world.profile.arms[params.arm]
+        seeds = [world.q_full()]
+        if arm.ready:
+            seeds.append(seeds[0].copy())
+            for j, v in zip(arm.joints, arm.ready[-1], strict=True):
+                seeds[1][world.model.index(j)] = v
+        ik = self.ik(world, params.arm, frame)
+        for seed in seeds:
+            res = ik.solve(target, seed, accept=accept,
+                           max_rejections=self.max_rejections.get(skill.motion,
+                                                                  self.max_rejections_default))
+            if res.converged:
+                q_arm = np.array([res.q[world.model.index(j)] for j in arm.joints])
+                return KeyPose(params.arm, q_arm, self.name, {"frame": frame, "nominal": True})
+        return None
+
     @staticmethod
     def _collision_free(skill, params, world):
         """``accept(q)`` for IK: the key configuration, hand pre-shaped for a grasp, touches

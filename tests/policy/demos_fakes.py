@@ -3,6 +3,8 @@
 Seed s gets sample s of a square dataset: the frame, and a key pose equal to its target on the
 arm of the seed's parity (even: right, odd: left), so a dataset mixes both arms as a real one
 does. ``fail`` seeds fail with a reason; ``interrupt_at`` raises KeyboardInterrupt there.
+``nominal_shift``: each episode also records a nominal (clutter-free) key pose, its target plus
+that much on every joint, except the ``no_nominal`` seeds.
 ``make_policy`` builds an untrained 32x32 policy of the humanoid's arm joints.
 """
 
@@ -51,8 +53,9 @@ def arm_of(seed: int) -> str:
 
 
 class FakeRunner:
-    def __init__(self, fail=(), interrupt_at=None):
+    def __init__(self, fail=(), interrupt_at=None, nominal_shift=None, no_nominal=()):
         self.fail, self.interrupt_at = set(fail), interrupt_at
+        self.nominal_shift, self.no_nominal = nominal_shift, set(no_nominal)
         self.ran: list[int] = []
 
     def __call__(self, case, seed, profile, skill) -> Recorded:
@@ -68,12 +71,16 @@ class FakeRunner:
         key = dict(start, **dict(zip(joints, POOL.targets[seed].tolist(), strict=True)))
         t = np.arange(5) / 240.0
         q = np.tile(np.array([start[j] for j in joints]), (5, 1))
+        nominal = None
+        if self.nominal_shift is not None and seed not in self.no_nominal:
+            nominal = KeyPoseRecord(arm=arm, joint_names=joints,
+                                    q_rad=(POOL.targets[seed] + self.nominal_shift).tolist())
         ep = Episode(skill=skill, robot=profile.name, seed=seed, object=case.obj, arm=arm,
                      scene=case.scene, case=case.name, chain=list(case.chain), camera="head",
                      frame_size=(64, 64),
                      key_pose=KeyPoseRecord(arm=arm, joint_names=joints,
                                             q_rad=POOL.targets[seed].tolist()),
-                     key_config=key, start_config=start, trajectory_joints=joints,
+                     nominal_pose=nominal, key_config=key, start_config=start, trajectory_joints=joints,
                      trajectory_steps=5, trajectory_seconds=float(t[-1]), sim_seconds=1.0,
                      wall_seconds=0.0, created="2026-01-01T00:00:00+00:00",
                      skillgraph_version="test")

@@ -110,6 +110,31 @@ def test_load_demos_targets_cover_both_arms(tmp_path):
         load_demos(tmp_path / "nothing")
 
 
+def test_load_demos_labels(tmp_path):
+    from demos_fakes import POOL
+
+    run(tmp_path, 4, FakeRunner(nominal_shift=0.25))
+    root = tmp_path / "d"
+    executed = load_demos(root, labels="executed")
+    for labels in ("nominal", "auto"):  # auto: every episode has its nominal pose
+        d = load_demos(root, labels=labels)
+        assert d.labels == "nominal"
+        moved = d.dataset.mask
+        assert np.allclose(d.dataset.targets[moved], executed.dataset.targets[moved] + 0.25)
+        assert np.allclose(d.dataset.targets[~moved], executed.dataset.targets[~moved])
+        for i, s in enumerate(d.seeds):
+            assert np.allclose(d.dataset.targets[i][moved[i]], POOL.targets[s] + 0.25)
+    assert executed.labels == "executed"
+
+    run(tmp_path / "old", 3, FakeRunner(nominal_shift=0.25, no_nominal={1}))
+    old = tmp_path / "old" / "d"
+    assert load_demos(old).labels == load_demos(old, labels="auto").labels == "executed"
+    with pytest.raises(DatasetError, match="seed 1 has no nominal pose"):
+        load_demos(old, labels="nominal")
+    with pytest.raises(UnknownNameError, match="unknown label form 'clean'"):
+        load_demos(old, labels="clean")
+
+
 def test_seed_budget(tmp_path):
     res = run(tmp_path, 3, FakeRunner(fail={0, 1, 2, 3}), max_seeds=2)
     assert (res.new_failed, res.card.episodes, res.complete) == (2, 0, False)
