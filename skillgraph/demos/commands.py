@@ -110,6 +110,10 @@ def train_cmd(
         "--targets", help="mirrored: the moving arm's joints, the other arm's episodes "
         "mirrored into one arm (a mirror-symmetric robot); arms: every arm's joints, the "
         "moving arm's fitted; auto (default): mirrored where the robot allows it.")] = "auto",
+    centroid_degree: Annotated[int | None, typer.Option(
+        "--centroid-degree", min=1, max=3, help="With the grounded input: monomials of the "
+        "target's centroid up to this degree beside the head's features (default: the "
+        "preset's, 2).")] = None,
     labels: Annotated[str, typer.Option(
         "--labels", help="nominal: the demonstrator's clutter-free key pose (the run-time "
         "search turns it away from clutter); executed: the one it took; auto (default): "
@@ -119,13 +123,16 @@ def train_cmd(
     """Train a skill's RASNet-GMM checkpoint on collected demonstrations."""
     import warnings
 
-    from skillgraph.demos.training import train_skill
+    from skillgraph.demos.training import preset, train_skill
 
+    config = None
+    if centroid_degree is not None:
+        config = preset(input)[0].model_copy(update={"centroid_degree": centroid_degree})
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         res, d = train_skill(skill, robot, data, out_dir, demos, epochs, resume, overwrite,
-                             progress=not as_json, input=input, targets=targets,
-                             labels=labels)
+                             config=config, progress=not as_json, input=input,
+                             targets=targets, labels=labels)
     for w in caught:
         err.print(f"[yellow]warning: {w.message}[/]", highlight=False)
     m = res.policy.meta.metrics

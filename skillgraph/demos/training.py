@@ -22,7 +22,12 @@ from skillgraph.errors import CheckpointError, UnknownNameError
 #: * ``grounded`` (the default): the input has a target channel, the box of the skill's object
 #:   as the rule-based planner grounds it; the head reads softargmax keypoints, the target's
 #:   centroid and spread (``head_target="centroid"``), standardised (``head_norm``), with
-#:   dropout 0.7 on the keypoints only, and learns at 10x the body's lr. On the humanoid's
+#:   dropout 0.7 on the keypoints only, and learns at 10x the body's lr; the linear layer also
+#:   gets the centroid's quadratic monomials (``centroid_degree=2``: the joints are a smooth,
+#:   not a linear, function of where the object is; ridge regression from the centroid onto the
+#:   grippers' nominal side grasps misses the grasp frame by 1.2-2.1 cm with degree 1 and by
+#:   0.4-0.9 cm with degree 2, leave-one-out; the humanoid's shipped checkpoints predate this
+#:   and were trained with degree 1, ``skillgraph train --centroid-degree 1``). On the humanoid's
 #:   side_grasp demos (40 episodes, 32 for training) its validation RMSE on the moving arm is
 #:   0.142 / 0.095 / 0.085 rad on three seeded splits, where the paper's RGB-only model gives
 #:   0.55 / 0.45 / 0.45 (0.24 / 0.20 / 0.18 with the masked loss) and ridge regression on the
@@ -33,7 +38,8 @@ from skillgraph.errors import CheckpointError, UnknownNameError
 #: * ``rgb``: the paper's RGB-only RASNet (``RASNetConfig()`` defaults).
 INPUT_PRESETS: dict[str, tuple[dict, dict]] = {
     "grounded": ({"target_channel": "box", "head_pool": "softargmax", "head_target": "centroid",
-                  "head_norm": True, "head_dropout": 0.7, "gmm": {"mode": "none"}},
+                  "head_norm": True, "head_dropout": 0.7, "centroid_degree": 2,
+                  "gmm": {"mode": "none"}},
                  {"head_lr_scale": 10.0}),
     "rgb": ({}, {}),
 }

@@ -290,21 +290,16 @@ class ExpertPolicy:
     def nominal_key_pose(self, skill, params, world) -> KeyPose | None:
         """The key pose this demonstrator would take with nothing else on the table.
 
-        Its first candidate (for a side grasp the comfortable approach, ``side_poses``), solved
-        by IK from the arm as it is (then from its ready pose) clear of the robot's own body and
-        the table, every object ignored; None where that pose is out of reach. A learned policy
-        is trained on it (``skillgraph train --labels nominal``): the pose the demonstrator
-        actually took also turns away from clutter (on the desktop, 16 of 41 side grasps by up
-        to 105 deg), which is not a smooth function of the frame; the run-time search turns the
-        learned proposal the same way (``RASNetSimPolicy``).
+        Its first candidate (for a side grasp the comfortable approach, ``side_poses``) that IK
+        reaches from the arm as it is (then from its ready pose) clear of the robot's own body
+        and the table, every object ignored; None if none of the first ``max_candidates`` is.
+        A learned policy is trained on it (``skillgraph train --labels nominal``): the pose the
+        demonstrator actually took also turns away from clutter (on the desktop, 16 of 41 side
+        grasps by up to 105 deg), which is not a smooth function of the frame; the run-time
+        search turns the learned proposal the same way (``RASNetSimPolicy``).
         """
         from skillgraph.sim.motion import _Checks, _with_posture
 
-        frame, target = next(iter(self._candidates(skill, params, world)), (None, None))
-        if target is None:
-            return None
-        if not isinstance(target, Target):
-            target = Target.pose(target)
         checks = _Checks(world, skip=tuple(world.scene.names()))
         preshape = skill.preshape if skill.motion == "grasp" else None
 
@@ -318,14 +313,18 @@ class ExpertPolicy:
             seeds.append(seeds[0].copy())
             for j, v in zip(arm.joints, arm.ready[-1], strict=True):
                 seeds[1][world.model.index(j)] = v
-        ik = self.ik(world, params.arm, frame)
-        for seed in seeds:
-            res = ik.solve(target, seed, accept=accept,
-                           max_rejections=self.max_rejections.get(skill.motion,
-                                                                  self.max_rejections_default))
-            if res.converged:
-                q_arm = np.array([res.q[world.model.index(j)] for j in arm.joints])
-                return KeyPose(params.arm, q_arm, self.name, {"frame": frame, "nominal": True})
+        rejections = self.max_rejections.get(skill.motion, self.max_rejections_default)
+        candidates = self._candidates(skill, params, world)
+        for frame, target in itertools.islice(candidates, self.max_candidates):
+            if not isinstance(target, Target):
+                target = Target.pose(target)
+            ik = self.ik(world, params.arm, frame)
+            for seed in seeds:
+                res = ik.solve(target, seed, accept=accept, max_rejections=rejections)
+                if res.converged:
+                    q_arm = np.array([res.q[world.model.index(j)] for j in arm.joints])
+                    return KeyPose(params.arm, q_arm, self.name, {"frame": frame,
+                                                                  "nominal": True})
         return None
 
     @staticmethod
@@ -513,11 +512,19 @@ def _most_common(reasons: list[str], n: int) -> list[str]:
     return [f"{rs[0]} (x{len(rs)})" if len(rs) > 1 else rs[0] for rs in ranked]
 
 
+#: a side grasp closes at least this far below the object's top (or half way up a shorter one)
+SIDE_GRASP_TOP_CLEARANCE_M = 0.025
+
+
 def side_grasp_height(profile, arm: str, bottom_z: float, top_z: float) -> float:
     """World height of a side grasp's frame on an object spanning ``bottom_z .. top_z``: the
-    profile's side-grasp height above the object's bottom, or half way up a shorter object."""
+    profile's side-grasp height above the object's bottom, but no higher than
+    :data:`SIDE_GRASP_TOP_CLEARANCE_M` below its top, or than half way up an object under
+    twice that tall. (The cap was half way up anything under twice the declared height, so
+    the grippers' declared 8 cm, above a 12.2 cm can's centre of mass, became 6.1 cm.)"""
     spec = profile.arms[arm].grasp("side_grasp", "side")
-    return bottom_z + min(spec.height_m, 0.5 * (top_z - bottom_z))
+    h = top_z - bottom_z
+    return bottom_z + min(spec.height_m, max(0.5 * h, h - SIDE_GRASP_TOP_CLEARANCE_M))
 
 
 def _holds(world, obj: str, ee: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float]]:

@@ -365,6 +365,33 @@ def _ready_chain(world, arm: str, start: np.ndarray) -> list[np.ndarray]:
     return out
 
 
+#: the most a carry may tip the held object from how it hung at the start (deg): a joint-space
+#: route turns the wrist freely, and on the desktop three deliveries of 100 turned a side-grasped
+#: can upside down on the way and back, which slid it along the jaws and off the palm
+MAX_CARRY_TILT_DEG = 45.0
+
+
+def _carry_tilt_deg(world, arm: str, route: list[np.ndarray], steps: int = 8) -> float:
+    """The largest angle (deg) between the vertical and the held object's axis that was
+    vertical at ``route[0]``, along the straight joint-space segments of ``route``."""
+    ee = world.profile.arms[arm].ee_frame
+    up = world.model.frame_pose(route[0], ee)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    worst = 0.0
+    for a, b in zip(route[:-1], route[1:], strict=False):
+        for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
+            z = world.model.frame_pose(a + (b - a) * s, ee)[:3, :3] @ up
+            worst = max(worst, math.degrees(math.acos(float(np.clip(z[2], -1.0, 1.0)))))
+    return worst
+
+
+def _tilting(world, arm: str, route: list[np.ndarray], obj: str) -> list[str]:
+    """A one-line violation if carrying along ``route`` tips ``obj`` over, else none."""
+    tilt = _carry_tilt_deg(world, arm, route)
+    if tilt > MAX_CARRY_TILT_DEG:
+        return [f"the carry tips the {obj} {tilt:.0f} deg (at most {MAX_CARRY_TILT_DEG:.0f})"]
+    return []
+
+
 def _carry_speed(world, params) -> float:
     """The share of the joint limits a held object is carried at: a fingertip grasp from above
     (lift_up, top_pinch) holds less than a wrapped side grasp, and a fast carry shook a puck
@@ -642,6 +669,7 @@ class DeliverMotion(MotionBehaviour):
             # from the middle of the table: over them, from above
             via = lifts + _raised_configs(w, arm, q_above, (0.06, 0.12))
             route, problems = _route(w, arm, start, q_above, checks, via_goal=via, from_contact=True)
+            problems = problems or _tilting(w, arm, route, p.obj)
             if problems:
                 return problems
             q_back = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, 0.10], key_ee)], q_key)
@@ -701,6 +729,7 @@ class PlaceMotion(MotionBehaviour):
                 return problems
             route, problems = _route(w, arm, start, q_above, checks, from_contact=True,
                                      via_goal=lifts + _raised_configs(w, arm, q_above, (0.08,)))
+            problems = problems or _tilting(w, arm, route, p.obj)
             if problems:
                 return problems
             home = _arm_home(w, arm, q_back)

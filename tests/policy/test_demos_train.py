@@ -176,3 +176,13 @@ def test_mirrored_targets_are_one_arms_joints_from_every_episode(data, tmp_path)
     assert policy.gmm.dim == 6
     with pytest.raises(UnknownNameError, match="target form"):
         fit(data, tmp_path / "y", targets="both")
+
+
+def test_the_checkpoint_records_which_key_poses_it_learned(data, trained, tmp_path):
+    assert load_checkpoint(trained[0]).meta.dataset.labels == "executed"  # none recorded
+    nominal = tmp_path / "nominal"
+    collect("side_grasp", "humanoid", 4, out_dir=nominal, run_episode=FakeRunner(nominal_shift=0.2))
+    _, d = fit(nominal, tmp_path / "ck", epochs=1)
+    assert d.labels == "nominal" and load_checkpoint(tmp_path / "ck").meta.dataset.labels == "nominal"
+    _, d = fit(nominal, tmp_path / "ck2", epochs=1, labels="executed")
+    assert d.labels == load_checkpoint(tmp_path / "ck2").meta.dataset.labels == "executed"

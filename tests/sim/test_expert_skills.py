@@ -105,3 +105,31 @@ def test_left_object_is_passed_to_the_right_hand_and_delivered():
     finally:
         world.close()
 
+
+def test_the_nominal_grasp_is_the_first_candidate_whatever_is_in_the_way():
+    from types import SimpleNamespace
+
+    from skillgraph.registry import skills
+    from skillgraph.sim.scene import scene_spec
+    from skillgraph.sim.world import SimWorld
+
+    # a wall in front of the can: the demonstrator turns away from it, its nominal (clutter-
+    # free) grasp, the learned policy's training target, stays the comfortable first candidate
+    w = SimWorld(load_robot("humanoid"), scene_spec("bar").with_obstacle("fanta"), 3)
+    try:
+        arm = "right" if w.scene.pose("fanta").position[1] <= 0 else "left"
+        params = SimpleNamespace(obj="fanta", arm=arm)
+        skill, expert = skills.get("side_grasp"), ExpertPolicy()
+        first = next(iter(expert.grasp_candidates(skill, params, w)))[1]
+        nominal = expert.nominal_key_pose(skill, params, w)
+        q = w.q_full()
+        for j, v in zip(w.profile.arms[arm].joints, nominal.q_arm, strict=True):
+            q[w.model.index(j)] = v
+        got = w.model.frame_pose(q, w.profile.arms[arm].ee_frame)
+        assert np.linalg.norm(got[:3, 3] - first[:3, 3]) < 0.002
+        assert np.degrees(np.arccos(np.clip((np.trace(got[:3, :3].T @ first[:3, :3]) - 1) / 2,
+                                            -1, 1))) < 1.0
+        taken = expert.key_pose(skill, params, w, lambda *a: [])
+        assert np.abs(taken.q_arm - nominal.q_arm).max() > 0.1  # it did turn away
+    finally:
+        w.close()

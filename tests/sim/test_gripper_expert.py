@@ -153,30 +153,28 @@ def test_the_held_object_is_checked_against_the_human_hand():
     ("desktop", "deliver/fanta", 1001),  # the can slid in the jaws, swept the human fingers
     ("aloha", "side_grasp/fanta", 1009),  # the wrist lifted into the human hand
     ("desktop", "deliver/coke", 1004),  # a puck held from above: the handover out of reach
+    ("desktop", "deliver/fanta", 1050),  # the carry turned the can upside down in the jaws
 ])
 def test_bench_seeds_that_failed_on_grippers(robot, case, seed):
     t = run_trial(CASE[case], seed, robot)
     assert t.ok, t.reason
 
 
-def test_the_nominal_grasp_is_the_first_candidate_whatever_is_in_the_way():
-    # a wall in front of the can: the demonstrator turns away from it, its nominal (clutter-
-    # free) grasp, the learned policy's training target, stays the comfortable first candidate
-    w = SimWorld(load_robot("desktop"), scene_spec("bar").with_obstacle("fanta"), 3)
-    try:
-        arm = "right" if w.scene.pose("fanta").position[1] <= 0 else "left"
-        params = SimpleNamespace(obj="fanta", arm=arm)
-        skill, expert = skills.get("side_grasp"), ExpertPolicy()
-        first = next(iter(expert.grasp_candidates(skill, params, w)))[1]
-        nominal = expert.nominal_key_pose(skill, params, w)
-        q = w.q_full()
-        for j, v in zip(w.profile.arms[arm].joints, nominal.q_arm, strict=True):
-            q[w.model.index(j)] = v
-        got = w.model.frame_pose(q, w.profile.arms[arm].ee_frame)
-        assert np.linalg.norm(got[:3, 3] - first[:3, 3]) < 0.002
-        assert np.degrees(np.arccos(np.clip((np.trace(got[:3, :3].T @ first[:3, :3]) - 1) / 2,
-                                            -1, 1))) < 1.0
-        taken = expert.key_pose(skill, params, w, lambda *a: [])
-        assert np.abs(taken.q_arm - nominal.q_arm).max() > 0.1  # it did turn away
-    finally:
-        w.close()
+def test_a_carry_that_turns_the_wrist_over_tips_the_held_object():
+    from skillgraph.kinematics.model import RobotModel
+
+    profile = load_robot("desktop")
+    world = SimpleNamespace(profile=profile, model=RobotModel(profile))
+    joints = profile.arms["right"].joints
+    q0 = world.model.home_q()
+    q0[world.model.index(joints[4])] = 0.6  # wrist pitched
+    waist, roll = q0.copy(), q0.copy()
+    waist[world.model.index(joints[0])] += 1.0  # about the vertical: the can stays upright
+    roll[world.model.index(joints[3])] += math.pi  # forearm roll: the hand turns over
+    assert motion._carry_tilt_deg(world, "right", [q0, waist]) < 1e-6
+    tipped = motion._carry_tilt_deg(world, "right", [q0, waist, roll])
+    assert tipped > motion.MAX_CARRY_TILT_DEG
+    assert motion._tilting(world, "right", [q0, roll], "fanta")[0].startswith(
+        "the carry tips the fanta")
+    assert motion._tilting(world, "right", [q0, waist], "fanta") == []
+
