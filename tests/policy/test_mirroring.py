@@ -115,7 +115,14 @@ def test_a_refused_side_grasp_is_turned_about_the_predicted_object_axis():
     check = RefuseFirst(10**6)      # everything refused: the proposal's reasons
     with pytest.raises(InfeasibleError, match="r_palm hits sprite"):
         sim.key_pose(skills.get("side_grasp"), params("right"), world, check)
-    assert len(check.calls) == 1 + 20    # the proposal, then 7 yaws x 3 heights less one
+    # the proposal, then those of the turns out to 120 deg x 3 heights that IK reaches, at
+    # most MAX_CHECKED in all (beyond the 45 deg of 7 yaws x 3 heights)
+    assert 1 + 20 < len(check.calls) <= RASNetSimPolicy.MAX_CHECKED
+    z0 = world.model.frame_pose(check.calls[0], ee)[:3, 2]
+    for q in check.calls[1:]:
+        z = world.model.frame_pose(q, ee)[:3, 2]
+        turn = np.degrees(np.arctan2(z[1], z[0]) - np.arctan2(z0[1], z0[0]))
+        assert abs((turn + 180) % 360 - 180) <= 120.5
     with pytest.raises(InfeasibleError, match="r_palm hits sprite"):   # search none
         RASNetSimPolicy({"side_grasp": p}, gmm_mode="none", search="none").key_pose(
             skills.get("side_grasp"), params("right"), world, RefuseFirst())
