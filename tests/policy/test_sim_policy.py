@@ -1,5 +1,7 @@
 """The ``rasnet`` policy adapter: checkpoint lookup, joint mapping, refusals (no simulator)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from demos_fakes import LEFT, PROFILE, RIGHT, make_policy, one_thread  # noqa: F401
@@ -209,3 +211,21 @@ def test_a_refused_top_grasp_is_turned_about_the_vertical_and_raised():
         assert seen >= 5
     finally:
         world.close()
+
+
+@pytest.mark.parametrize("folder", sorted(
+    p.parent for p in (Path(__file__).parents[2] / "skills" / "checkpoints").glob("*/*/config.json")))
+def test_every_shipped_checkpoint_loads_for_its_robot_and_covers_its_arms(folder, monkeypatch,
+                                                                          tmp_path):
+    from skillgraph.policy.checkpoint import load_checkpoint
+    from skillgraph.registry import load_robot
+
+    robot, name = folder.parent.name, folder.name
+    monkeypatch.chdir(tmp_path)  # no ./checkpoints: the shipped one is found
+    monkeypatch.delenv(ENV_ROOTS, raising=False)
+    policy = load_checkpoint(folder, expect_skill=name, expect_robot=robot)
+    assert find_checkpoint(skills.get(name), robot) == folder.resolve()
+    profile = load_robot(robot)
+    for arm in profile.arms.values():
+        assert policy.joints_for(list(arm.joints)) is not None
+    assert policy.meta.dataset.seeds and (folder / "model.safetensors").stat().st_size < 8e6
