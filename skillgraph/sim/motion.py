@@ -365,7 +365,7 @@ def _ready_chain(world, arm: str, start: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-#: the most a carry may tip the held object from how it hung at the start (deg): a joint-space
+#: the most a carry may tip the held object beyond how it hangs at the route's end (deg): a joint-space
 #: route turns the wrist freely, and on the desktop three deliveries of 100 turned a side-grasped
 #: can upside down on the way and back, which slid it along the jaws and off the palm
 MAX_CARRY_TILT_DEG = 45.0
@@ -385,10 +385,18 @@ def _carry_tilt_deg(world, arm: str, route: list[np.ndarray], steps: int = 8) ->
 
 
 def _tilting(world, arm: str, route: list[np.ndarray], obj: str) -> list[str]:
-    """A one-line violation if carrying along ``route`` tips ``obj`` over, else none."""
+    """A one-line violation if carrying along ``route`` tips ``obj`` more than
+    :data:`MAX_CARRY_TILT_DEG` beyond the tilt of the route's end (a handover pose may turn the
+    hand on purpose), else none. Only for a parallel gripper: two jaws hold an object about the
+    line through their contacts, so a tipped object turns in them; the humanoid's wrapped grasp
+    carries a can or a pinched tissue through 75-86 deg mid-route and delivers it (its
+    deliver/tissue went from 12/13 to 6/16 with the check)."""
+    if not world.profile.hand_of(arm).is_gripper:
+        return []
     tilt = _carry_tilt_deg(world, arm, route)
-    if tilt > MAX_CARRY_TILT_DEG:
-        return [f"the carry tips the {obj} {tilt:.0f} deg (at most {MAX_CARRY_TILT_DEG:.0f})"]
+    planned = _carry_tilt_deg(world, arm, [route[0], route[-1]], steps=1)
+    if tilt - planned > MAX_CARRY_TILT_DEG:
+        return [f"the carry tips the {obj} {tilt:.0f} deg on the way ({planned:.0f} at its end)"]
     return []
 
 

@@ -174,7 +174,14 @@ def test_a_carry_that_turns_the_wrist_over_tips_the_held_object():
     assert motion._carry_tilt_deg(world, "right", [q0, waist]) < 1e-6
     tipped = motion._carry_tilt_deg(world, "right", [q0, waist, roll])
     assert tipped > motion.MAX_CARRY_TILT_DEG
-    assert motion._tilting(world, "right", [q0, roll], "fanta")[0].startswith(
-        "the carry tips the fanta")
+    assert motion._tilting(world, "right", [q0, roll, q0], "fanta")[0].startswith(
+        "the carry tips the fanta")  # over and back
     assert motion._tilting(world, "right", [q0, waist], "fanta") == []
+    assert motion._tilting(world, "right", [q0, roll], "fanta") == []  # the end pose is turned
+    humanoid = load_robot("humanoid")  # a wrapped grasp: not checked
+    hw = SimpleNamespace(profile=humanoid, model=RobotModel(humanoid))
+    hq = hw.model.home_q()
+    hr = hq.copy()
+    hr[hw.model.index(humanoid.arms["right"].joints[4])] += 2.0
+    assert motion._tilting(hw, "right", [hq, hr, hq], "fanta") == []
 
