@@ -72,8 +72,8 @@ class Episode(_Strict):
     frame_size: tuple[int, int]  # (width, height) px of frame.png
     key_pose: KeyPoseRecord
     # the key pose the demonstrator would take with nothing else on the table (its first
-    # candidate, objects ignored; ExpertPolicy.nominal_key_pose), same arm; None in datasets
-    # collected before it was recorded, or where it is out of reach
+    # reachable candidate, objects ignored; ExpertPolicy.nominal_key_pose), same arm; None in
+    # datasets collected before it was recorded, or where no candidate is reachable
     nominal_pose: KeyPoseRecord | None = None
     key_config: dict[str, float]  # every arm joint at the key pose (rad)
     start_config: dict[str, float]  # every arm joint when the skill started (rad)

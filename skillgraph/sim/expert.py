@@ -245,16 +245,10 @@ class ExpertPolicy:
             InfeasibleError: no candidate is reachable and collision-free, with the reasons.
         """
         tried: list[str] = []
-        seed = world.q_full()
         checked = 0
         accept = self._collision_free(skill, params, world)
         rejections = self.max_rejections.get(skill.motion, self.max_rejections_default)
-        arm = world.profile.arms[params.arm]
-        ready = None
-        if arm.ready:  # the last ready waypoint: the arm up in front, a second IK seed
-            ready = seed.copy()
-            for j, v in zip(arm.joints, arm.ready[-1], strict=True):
-                ready[world.model.index(j)] = v
+        seeds = _ik_seeds(world, params.arm)
         for n, (frame, target) in enumerate(self._candidates(skill, params, world)):
             # Bounded search (counts, not seconds, so a seed still fixes the outcome): the full
             # check of a candidate (continuation IK, collision paths, maybe a path search) costs
@@ -267,9 +261,9 @@ class ExpertPolicy:
             ik = self.ik(world, params.arm, frame)
             # IK restarts until a solution is free of the body and the scene: the first one
             # found from the hanging arm often folds the elbow into the torso
-            res = ik.solve(target, seed, accept=accept, max_rejections=rejections)
-            if not res.converged and ready is not None:  # then from the arm raised, elbow out
-                res = ik.solve(target, ready, accept=accept, max_rejections=rejections)
+            res = ik.solve(target, seeds[0], accept=accept, max_rejections=rejections)
+            if not res.converged and len(seeds) > 1:  # then from the arm raised, elbow out
+                res = ik.solve(target, seeds[1], accept=accept, max_rejections=rejections)
             if not res.converged:
                 if accept.last and res.position_error_m < 0.002:  # reached, never clear
                     tried.append(f"no collision-free IK solution: {accept.last[0]}")
@@ -308,11 +302,7 @@ class ExpertPolicy:
                                      if preshape else q)
 
         arm = world.profile.arms[params.arm]
-        seeds = [world.q_full()]
-        if arm.ready:
-            seeds.append(seeds[0].copy())
-            for j, v in zip(arm.joints, arm.ready[-1], strict=True):
-                seeds[1][world.model.index(j)] = v
+        seeds = _ik_seeds(world, params.arm)
         rejections = self.max_rejections.get(skill.motion, self.max_rejections_default)
         candidates = self._candidates(skill, params, world)
         for frame, target in itertools.islice(candidates, self.max_candidates):
@@ -402,8 +392,6 @@ class ExpertPolicy:
         clear = _footprint_test(world, params.obj)
         spots = [p for p in spots if clear(p)]
         spots.sort(key=lambda p: float(np.linalg.norm(p - want)))
-        corners = world.scene.box_corners(params.obj)
-        height = corners[:, 2].max() - corners[:, 2].min()
         if params.toward and params.then:
             # a pass: spots where the arm that takes it next reaches its grasp first
             from skillgraph.registry import skills
@@ -500,6 +488,18 @@ def _footprint_test(world, obj: str, gap_m: float = 0.01):
 
 def _footprint_clear(world, obj: str, at: np.ndarray, gap_m: float = 0.01) -> bool:
     return _footprint_test(world, obj, gap_m)(at)
+
+
+def _ik_seeds(world, arm: str) -> list[np.ndarray]:
+    """IK seeds for a key pose: the configuration now, then (where the profile has one) the arm
+    at its last ready waypoint, up in front with the elbow out."""
+    seeds = [world.q_full()]
+    spec = world.profile.arms[arm]
+    if spec.ready:
+        seeds.append(seeds[0].copy())
+        for j, v in zip(spec.joints, spec.ready[-1], strict=True):
+            seeds[1][world.model.index(j)] = v
+    return seeds
 
 
 def _most_common(reasons: list[str], n: int) -> list[str]:
