@@ -114,6 +114,10 @@ def train_cmd(
         "--centroid-degree", min=1, max=3, help="With the grounded input: monomials of the "
         "target's centroid up to this degree beside the head's features (default: the "
         "preset's, 2).")] = None,
+    centroid_prior: Annotated[bool | None, typer.Option(
+        "--centroid-prior/--no-centroid-prior", help="With the grounded input: start from a "
+        "frozen ridge fit of the joints on the target's centroid, the network learning the "
+        "residual (default: the preset's).")] = None,
     labels: Annotated[str, typer.Option(
         "--labels", help="nominal: the demonstrator's clutter-free key pose (the run-time "
         "search turns it away from clutter); executed: the one it took; auto (default): "
@@ -125,9 +129,18 @@ def train_cmd(
 
     from skillgraph.demos.training import preset, train_skill
 
+    changes = {k: v for k, v in (("centroid_degree", centroid_degree),
+                                 ("centroid_prior", centroid_prior)) if v is not None}
     config = None
-    if centroid_degree is not None:
-        config = preset(input)[0].model_copy(update={"centroid_degree": centroid_degree})
+    if changes:
+        from pydantic import ValidationError
+
+        base = preset(input)[0]
+        try:    # validated, unlike model_copy
+            config = type(base)(**{**base.model_dump(), **changes})
+        except ValidationError as e:
+            msg = e.errors()[0]["msg"].removeprefix("Value error, ")
+            raise typer.BadParameter(f"{msg} (with --input {input})") from None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         res, d = train_skill(skill, robot, data, out_dir, demos, epochs, resume, overwrite,

@@ -27,7 +27,10 @@ from skillgraph.errors import CheckpointError, UnknownNameError
 #:   not a linear, function of where the object is; ridge regression from the centroid onto the
 #:   grippers' nominal side grasps misses the grasp frame by 1.2-2.1 cm with degree 1 and by
 #:   0.4-0.9 cm with degree 2, leave-one-out; the humanoid's shipped checkpoints predate this
-#:   and were trained with degree 1, ``skillgraph train --centroid-degree 1``). On the humanoid's
+#:   and were trained with degree 1, ``skillgraph train --centroid-degree 1``). The head starts
+#:   from a frozen ridge fit on those centroid features (``centroid_prior``; the network learns
+#:   the residual): side_grasp Acc_t on 90 scored unseen Fanta scenes went from 0.78 to 0.96
+#:   (desktop) and 0.73 to 0.98 (ALOHA); the humanoid's shipped checkpoints predate it. On the humanoid's
 #:   side_grasp demos (40 episodes, 32 for training) its validation RMSE on the moving arm is
 #:   0.142 / 0.095 / 0.085 rad on three seeded splits, where the paper's RGB-only model gives
 #:   0.55 / 0.45 / 0.45 (0.24 / 0.20 / 0.18 with the masked loss) and ridge regression on the
@@ -39,7 +42,7 @@ from skillgraph.errors import CheckpointError, UnknownNameError
 INPUT_PRESETS: dict[str, tuple[dict, dict]] = {
     "grounded": ({"target_channel": "box", "head_pool": "softargmax", "head_target": "centroid",
                   "head_norm": True, "head_dropout": 0.7, "centroid_degree": 2,
-                  "gmm": {"mode": "none"}},
+                  "centroid_prior": True, "gmm": {"mode": "none"}},
                  {"head_lr_scale": 10.0}),
     "rgb": ({}, {}),
 }

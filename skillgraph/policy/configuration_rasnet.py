@@ -149,6 +149,15 @@ class RASNetConfig(BaseModel):
         "are a smooth but not a linear function of where the object is in the image; measured "
         "on the side_grasp demos, a ridge fit of degree 1 in the grounded box's centroid puts "
         "the hand 1.8 cm (median) off the demonstrated key pose, degree 2 1.0 cm")
+    centroid_prior: bool = Field(
+        False, description="with head_target centroid: a second linear map from the centroid "
+        "features (mean, spread and monomials, as measured) to the joints, added to the "
+        "head's output, fitted in closed form (ridge, per joint over the samples that "
+        "demonstrate it) on the training split before the first epoch and then frozen; the "
+        "head's linear layer starts at zero, so training starts from the ridge fit and the "
+        "network learns what the frame adds to it. Measured on the grippers' side_grasp "
+        "demos, ridge from the centroid alone misses the can's axis by 0.5-0.9 cm on unseen "
+        "scenes where the head, given the same centroid, learned a fit 1.9-2.8 cm off")
     head_norm: bool = Field(
         False, description="standardise the linear layer's inputs (BatchNorm1d without "
         "affine parameters): keypoint coordinates and the target centroid vary by a few "
@@ -188,6 +197,8 @@ class RASNetConfig(BaseModel):
     def _head_target(self) -> RASNetConfig:
         if self.head_target != "none" and self.target_channel == "none":
             raise ValueError("head_target needs a target channel (target_channel box or mask)")
+        if self.centroid_prior and self.head_target != "centroid":
+            raise ValueError("centroid_prior needs head_target centroid")
         return self
 
     @property

@@ -209,9 +209,18 @@ class RASNet(nn.Module):
             head_size = config.stage_size(NUM_STAGES - 1)
             head_size = (head_size[0] // 2, head_size[1] // 2)   # F_3's size
         self.head_size = head_size
+        n_extra = (4 + _n_monomials(config.centroid_degree)) * (config.head_target == "centroid")
         self.head = ActionHead(config.channels[3] + (config.head_target == "map"), head_size,
-                               config, extra_features=(4 + _n_monomials(config.centroid_degree))
-                               * (config.head_target == "centroid"))
+                               config, extra_features=n_extra)
+        self.prior = None
+        if config.centroid_prior:
+            # Fitted in closed form by training (fit_centroid_prior), never by the optimiser;
+            # the head starts at zero so the first prediction is the fit's.
+            self.prior = nn.Linear(n_extra, config.output_dim)
+            for lin in (self.prior, self.head.linear):
+                nn.init.zeros_(lin.weight)
+                nn.init.zeros_(lin.bias)
+            self.prior.requires_grad_(False)
         if config.head_target == "centroid":
             h, w = config.image_height, config.image_width
             ys = torch.linspace(-1.0, 1.0, h)[:, None].expand(h, w).reshape(-1)
@@ -243,11 +252,17 @@ class RASNet(nn.Module):
         if mode == "map":   # area-resize: the fraction of each head cell the target covers
             fused = torch.cat([fused, F.adaptive_avg_pool2d(target, self.head_size)], dim=1)
         elif mode == "centroid":
-            extra = target_moments(target, self.input_grid)
-            if self.config.centroid_degree > 1:
-                extra = torch.cat([extra, centroid_monomials(extra[:, :2],
-                                                             self.config.centroid_degree)], 1)
-        return self.head(fused, extra)
+            extra = self.centroid_features(target)
+        out = self.head(fused, extra)
+        return out if self.prior is None else out + self.prior(extra)
+
+    def centroid_features(self, target: Tensor) -> Tensor:
+        """(B, 1, H, W) target channel -> (B, E): its moments and the centroid's monomials."""
+        extra = target_moments(target, self.input_grid)
+        if self.config.centroid_degree > 1:
+            extra = torch.cat([extra, centroid_monomials(extra[:, :2],
+                                                         self.config.centroid_degree)], 1)
+        return extra
 
     def forward(self, x: Tensor) -> Tensor:
         target = x[:, 3:4] if self.config.head_target != "none" else None

@@ -70,6 +70,9 @@ class TrainConfig(BaseModel):
         "centroid) needs weights of order 1 on a few inputs; at lr 1e-3 Adam moves each by "
         "about 1e-3 a step, and with 4 steps an epoch the 1M-parameter body memorises the "
         "training frames long before the readout has grown")
+    prior_ridge: float = Field(1e-2, ge=0, description="ridge penalty of the centroid prior's "
+                               "closed-form fit (RASNetConfig.centroid_prior), on standardised "
+                               "features; the intercept is not penalised")
     grad_clip: float = Field(1.0, ge=0, description="max gradient norm; 0 turns it off")
     # --- validation and early stopping
     val_fraction: float = Field(0.2, ge=0, lt=1, description="held out for validation; with "
@@ -148,10 +151,45 @@ def lr_at(epoch: int, cfg: TrainConfig) -> float:
 
 def _param_groups(model: RASNet, tcfg: TrainConfig) -> list[dict]:
     """Split the parameters: the body at lr, the action head at lr * head_lr_scale."""
-    head = [p for n, p in model.named_parameters() if n.startswith("head.")]
-    body = [p for n, p in model.named_parameters() if not n.startswith("head.")]
+    params = [(n, p) for n, p in model.named_parameters() if p.requires_grad]
+    head = [p for n, p in params if n.startswith("head.")]
+    body = [p for n, p in params if not n.startswith("head.")]
     return [{"params": body, "lr_scale": 1.0},
             {"params": head, "lr_scale": tcfg.head_lr_scale}]
+
+
+def fit_centroid_prior(model: RASNet, regions: torch.Tensor, targets: torch.Tensor,
+                       mask: torch.Tensor | None = None, ridge: float = 1e-2) -> None:
+    """Set ``model.prior`` to the ridge fit of ``targets`` on the centroid features.
+
+    ``regions`` (N, 1, H, W) are the target channel at the network's input size, ``targets``
+    (N, D) the normalised joint targets, ``mask`` (N, D) which of them are demonstrated (a
+    two-arm dataset fits each arm's joints on that arm's samples). Features are standardised
+    for the solve and the weights mapped back, so the prior reads the raw features.
+    """
+    if model.prior is None:
+        raise ValueError("fit_centroid_prior: the model has no centroid prior "
+                         "(RASNetConfig.centroid_prior)")
+    with torch.no_grad():
+        f = torch.cat([model.centroid_features(regions[i:i + 64])
+                       for i in range(0, len(regions), 64)]).double().numpy()
+    y = targets.double().numpy()
+    m = np.ones(y.shape, bool) if mask is None else mask.numpy().astype(bool)
+    mu, sd = f.mean(axis=0), f.std(axis=0)
+    sd = np.where(sd > 1e-9, sd, 1.0)
+    z = np.hstack([np.ones((len(f), 1)), (f - mu) / sd])
+    penalty = ridge * np.diag([0.0] + [1.0] * f.shape[1])
+    w = np.zeros((z.shape[1], y.shape[1]))
+    for j in range(y.shape[1]):
+        rows = m[:, j]
+        if rows.any():
+            a = z[rows]
+            w[:, j] = np.linalg.lstsq(a.T @ a + penalty, a.T @ y[rows, j], rcond=None)[0]
+    weight = (w[1:] / sd[:, None]).T                               # (D, E) on raw features
+    bias = w[0] - (mu / sd) @ w[1:]
+    with torch.no_grad():
+        model.prior.weight.copy_(torch.from_numpy(weight))
+        model.prior.bias.copy_(torch.from_numpy(bias))
 
 
 def _train_epoch(model: RASNet, opt: torch.optim.Optimizer, data: _Data, lr: float,
@@ -285,6 +323,8 @@ def train(dataset: DemoDataset, config: RASNetConfig, out_dir: str | Path, *, ro
     # --- model, optimiser, RNGs
     torch.manual_seed(tcfg.seed)
     model = RASNet(config)
+    if config.centroid_prior:
+        fit_centroid_prior(model, data.r_train, data.y_train, data.m_train, tcfg.prior_ridge)
     opt = torch.optim.AdamW(_param_groups(model, tcfg), lr=tcfg.lr,
                             weight_decay=tcfg.weight_decay)
     gen = torch.Generator().manual_seed(tcfg.seed)

@@ -147,6 +147,8 @@ def test_seed_budget(tmp_path):
     (["collect", "side_grasp", "--objects", "fanta,tissue"], 3, "available: fanta, sprite"),
     (["train", "side_grasp", "--data", "{tmp}/none"], 15, "no demonstration dataset"),
     (["eval", "side_grasp", "--gmm", "soft"], 3, "unknown GMM mode 'soft'"),
+    (["train", "side_grasp", "--input", "rgb", "--centroid-prior"], 2,
+     "centroid_prior needs head_target centroid (with --input rgb)"),
 ])
 def test_cli_errors_are_one_line(args, code, message, tmp_path, monkeypatch, capsys):
     from skillgraph import cli

@@ -5,7 +5,7 @@ from demos_fakes import FakeRunner, one_thread  # noqa: F401
 
 from skillgraph.demos import collect, train_skill
 from skillgraph.errors import CheckpointError, UnknownNameError
-from skillgraph.policy import RASNetConfig, TrainConfig, load_checkpoint
+from skillgraph.policy import RASNet, RASNetConfig, TrainConfig, load_checkpoint
 from skillgraph.policy.errors import DatasetError
 
 TINY = RASNetConfig(image_width=32, image_height=32, channels=(8, 16, 16, 32), head_channels=8)
@@ -146,6 +146,7 @@ def test_input_presets():
 
     model, training = preset()
     assert model.target_channel == "box" and model.head_target == "centroid"
+    assert model.centroid_prior and RASNet(model).prior is not None
     assert training.head_lr_scale > 1 and training.masked_loss
     rgb, _ = preset("rgb")
     assert rgb == RASNetConfig()
