@@ -389,6 +389,7 @@ from skillgraph.demos import commands as _demos  # noqa: E402
 app.command("collect")(_demos.collect_cmd)
 app.command("train")(_demos.train_cmd)
 app.command("eval")(_demos.eval_cmd)
+app.command("ablate")(_demos.ablate_cmd)
 
 # LGSS planners on the labelled scene set (planners/eval_command.py; logic in planners/evaluation.py).
 from skillgraph_planners.eval_command import eval_planner_cmd  # noqa: E402

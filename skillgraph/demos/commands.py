@@ -219,3 +219,51 @@ def eval_cmd(
                   _rate(r.acc_t, r.executed, r.scored), "-" if r.acc != r.acc else f"{r.acc:.2f}",
                   str(r.skipped), r.top_failure)
     out.print(t)
+
+
+def ablate_cmd(
+    skill: SkillArg,
+    robot: RobotOpt = "humanoid",
+    variant: Annotated[list[str] | None, typer.Option(
+        "--variant", help="full, rope, smb, cmb, gsm, sdfe, gmm_snap, prior (repeat, or "
+        "comma-separated); default: all.")] = None,
+    trials: Annotated[int, typer.Option(help="Seeded evaluation trials per object.")] = 20,
+    objects: ObjectsOpt = None,
+    demos: Annotated[int, typer.Option(help="Training episodes (the first N by seed).")] = 40,
+    epochs: Annotated[int, typer.Option(help="Epochs (early stopping may end sooner).")] = 150,
+    data: Annotated[Path | None, typer.Option(
+        help="Dataset folder (default demos/ROBOT/SKILL).")] = None,
+    out_dir: Annotated[Path | None, typer.Option(
+        "--out", help="Where the variants' checkpoints go (default ablations/ROBOT/SKILL); "
+        "finished ones are reused.")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Each RASNet component off in turn: train, evaluate on the same unseen seeds, tabulate."""
+    import warnings
+
+    from skillgraph.demos.ablation import ablate
+    from skillgraph.registry import load_robot
+
+    name = load_robot(robot).name
+    folder = out_dir or Path("ablations") / name / skill
+
+    def tick(r) -> None:
+        if not as_json:
+            err.print(f"{r.variant} / {r.object}: Acc_t {r.acc_t:.2f} ({r.executed}/{r.scored})",
+                      highlight=False)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rows = ablate(skill, robot, folder, _objects(variant), trials, _objects(objects), demos,
+                      epochs, data, progress=not as_json, on_row=tick)
+    if as_json:
+        _print_json([r._asdict() for r in rows])
+        return
+    t = Table(title=f"{skill} on {name}: ablations, {trials} unseen seeds per object from 100000 "
+              f"({folder})")
+    for col in ("variant", "removes", "object", "val RMSE rad", "Acc_s", "Acc_t", "Acc"):
+        t.add_column(col)
+    for r in rows:
+        t.add_row(r.variant, r.what, r.object, f"{r.val_rmse_rad:.3f}", f"{r.acc_s:.2f}",
+                  _rate(r.acc_t, r.executed, r.scored), "-" if r.acc != r.acc else f"{r.acc:.2f}")
+    out.print(t)

@@ -89,6 +89,10 @@ class RASNetConfig(BaseModel):
         "the paper's BatchNorm either way")
 
     # --- Spatial Mixing Block: ADM, RoPE, WKV (eq:adm, eq:rope, eq:wkv)
+    use_smb: bool = Field(True, description="False: no Spatial Mixing Block (its residual "
+                          "branch is dropped, X passes on unchanged)")
+    use_cmb: bool = Field(True, description="False: no Channel Mixing Block (eq:channel; its "
+                          "residual branch is dropped)")
     use_adm: bool = Field(True, description="False: a static learned per-channel decay W")
     use_rope: bool = True
     rope_mode: Literal["axial", "sum"] = Field(

@@ -52,8 +52,8 @@ class RASNetBlock(nn.Module):
         self.spatial = SpatialMix(
             c, size, cfg.patch_side(stage), use_adm=cfg.use_adm, use_rope=cfg.use_rope,
             use_wkv=cfg.use_wkv, fallback=cfg.wkv_fallback, rope_mode=cfg.rope_mode,
-            rope_base=cfg.rope_base, scan=cfg.scan)
-        self.channel = ChannelMix(c)
+            rope_base=cfg.rope_base, scan=cfg.scan) if cfg.use_smb else None
+        self.channel = ChannelMix(c) if cfg.use_cmb else None
         self.branch = None
         if cfg.use_spiking_branch:
             self.norm3 = make_norm(cfg.norm, c)
@@ -72,8 +72,8 @@ class RASNetBlock(nn.Module):
             self.merge = nn.Conv2d(q_channels, c, 1)
 
     def forward(self, x: Tensor) -> Tensor:
-        s = x + self.spatial(self.norm1(x))
-        r = s + self.channel(self.norm2(s))
+        s = x + self.spatial(self.norm1(x)) if self.spatial is not None else x
+        r = s + self.channel(self.norm2(s)) if self.channel is not None else s
         q = self.branch(self.norm3(x)) if self.branch is not None else None
         if self.gsm is not None:
             kv = self.norm4(r)

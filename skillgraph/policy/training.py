@@ -200,6 +200,8 @@ def _train_epoch(model: RASNet, opt: torch.optim.Optimizer, data: _Data, lr: flo
     model.train()
     x_tr, y_tr, m_tr, r_tr = data.x_train, data.y_train, data.m_train, data.r_train
     perm = torch.randperm(len(x_tr), generator=gen)
+    if len(perm) % tcfg.batch_size == 1 and len(perm) > 1:
+        perm = perm[:-1]   # BatchNorm cannot train on a batch of one; reshuffled next epoch
     total = 0.0
     for i in range(0, len(perm), tcfg.batch_size):
         idx = perm[i:i + tcfg.batch_size]
@@ -214,7 +216,7 @@ def _train_epoch(model: RASNet, opt: torch.optim.Optimizer, data: _Data, lr: flo
             torch.nn.utils.clip_grad_norm_(model.parameters(), tcfg.grad_clip)
         opt.step()
         total += loss.item() * len(idx)
-    return total / len(x_tr)
+    return total / len(perm)
 
 
 def _evaluate(model: RASNet, x: torch.Tensor, y: torch.Tensor, m: torch.Tensor | None,
@@ -319,6 +321,9 @@ def train(dataset: DemoDataset, config: RASNetConfig, out_dir: str | Path, *, ro
     data_hash = dataset_hash(dataset)
 
     data = _prepare_data(dataset, config, tcfg)
+    if len(data.train_idx) < 2 and (config.head_norm or config.norm == "batch"):
+        raise PolicyInputError("training split", "at least 2 samples (BatchNorm trains on batch "
+                               "statistics)", f"{len(data.train_idx)} of {len(dataset)}")
 
     # --- model, optimiser, RNGs
     torch.manual_seed(tcfg.seed)

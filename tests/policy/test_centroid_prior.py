@@ -76,3 +76,19 @@ def test_training_leaves_the_prior_as_fitted_and_the_checkpoint_round_trips(tmp_
     x = torch.cat([torch.randn(3, 3, 64, 64), _regions(d)[:3]], dim=1)
     with torch.no_grad():
         assert torch.equal(loaded.model.eval()(x), model.eval()(x))
+
+
+def test_batchnorm_never_trains_on_a_batch_of_one(tmp_path):
+    # 9 training samples in batches of 4 would leave one alone; a single one is refused
+    d = square_dataset(n=12, width=64, height=64, dim=6, seed=2, regions=True)
+    tcfg = TrainConfig(epochs=1, batch_size=4, warmup_epochs=0, patience=0, val_fraction=0.25)
+    res = train(d, RASNetConfig(**TINY), tmp_path / "ck", robot="r", skill="s",
+                train_config=tcfg, progress=False)
+    assert res.epochs_run == 1
+    from skillgraph.policy import PolicyInputError
+
+    one = square_dataset(n=2, width=64, height=64, dim=6, seed=2, regions=True)
+    with pytest.raises(PolicyInputError, match="at least 2 samples"):
+        train(one, RASNetConfig(**TINY), tmp_path / "ck1", robot="r", skill="s",
+              train_config=tcfg, progress=False)
+    assert not (tmp_path / "ck1").exists()

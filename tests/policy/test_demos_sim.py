@@ -47,3 +47,27 @@ def test_train_then_eval(demos, tmp_path):
     (row,) = ev.rows
     assert ev.seeds == [100_000] and row.object == "fanta"
     assert row.trials + row.skipped == 1 and 0.0 <= (row.acc if row.trials else 0.0) <= 1.0
+
+
+def test_ablate_trains_each_variant_once_and_tabulates(demos, tmp_path):
+    import json
+    import shutil
+
+    from skillgraph.demos.ablation import ablate
+    from skillgraph.policy import load_checkpoint
+
+    root = tmp_path / "demos"
+    shutil.copytree(demos[0], root)
+    collect("side_grasp", "humanoid", 3, out_dir=root, max_seeds=4)   # 2 to train, 1 to validate
+    kw = dict(trials=1, objects=["fanta"], demos=3, epochs=1, data=root, progress=False)
+    rows = ablate("side_grasp", "humanoid", tmp_path / "abl", ["full", "gmm_snap", "rope"], **kw)
+    assert [r.variant for r in rows] == ["full", "gmm_snap", "rope"]
+    assert rows[0].checkpoint == rows[1].checkpoint != rows[2].checkpoint
+    assert load_checkpoint(tmp_path / "abl" / "rope").meta.model.use_rope is False
+    assert load_checkpoint(tmp_path / "abl" / "full").meta.model.centroid_prior is True
+    saved = json.loads((tmp_path / "abl" / "ablation.json").read_text())
+    assert [r["variant"] for r in saved["rows"]] == ["full", "gmm_snap", "rope"]
+    weights = tmp_path / "abl" / "rope" / "model.safetensors"
+    stamp = weights.stat().st_mtime_ns
+    ablate("side_grasp", "humanoid", tmp_path / "abl", ["rope"], **kw)      # reused, not retrained
+    assert weights.stat().st_mtime_ns == stamp

@@ -9,6 +9,9 @@ ABLATIONS = [
     {"use_rope": False},
     {"rope_mode": "sum"},
     {"use_wkv": False},
+    {"use_smb": False},
+    {"use_cmb": False},
+    {"use_smb": False, "use_cmb": False, "use_spiking_branch": False, "use_gsm": False},
     {"use_wkv": False, "wkv_fallback": "mean"},
     {"scan": "bidirectional"},
     {"use_spiking_branch": False},
@@ -52,6 +55,9 @@ def test_ablation_flags_remove_their_parameters(tiny_config):
     assert not any(".neuron." in k for k in no_neuron) and any(".branch." in k for k in no_neuron)
     no_gsm = set(RASNet(tiny_config.model_copy(update={"use_gsm": False})).state_dict())
     assert not any(".gsm." in k for k in no_gsm)
+    for flag, part in (("use_smb", ".spatial."), ("use_cmb", ".channel.")):
+        keys = set(RASNet(tiny_config.model_copy(update={flag: False})).state_dict())
+        assert not any(part in k for k in keys) and any(part in k for k in full)
     assert not any(k.startswith("fusion.") for k in
                    RASNet(tiny_config.model_copy(update={"use_fusion": False})).state_dict())
 
