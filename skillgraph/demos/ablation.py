@@ -62,7 +62,7 @@ def _trained(folder: Path, changes: dict) -> bool:
                               "retrain it") from None
     from skillgraph.demos.training import preset
 
-    want = {**preset("grounded")[0].model_dump(mode="json"), **changes}
+    want = preset("grounded", **changes)[0].model_dump(mode="json")
     differ = [k for k, v in want.items() if k != "output_dim" and model.get(k, v) != v]
     if differ:
         raise CheckpointError(f"{folder} was trained with other settings ({', '.join(differ)}); "
@@ -85,20 +85,17 @@ def ablate(skill: str, robot: str, out: str | Path, variants: list[str] | None =
         if n not in VARIANTS:
             raise UnknownNameError("ablation variant", n, tuple(VARIANTS))
     out = Path(out)
-    base = preset("grounded")[0]
     rows: list[AblationRow] = []
     for name in names:
         changes, what = VARIANTS[name]
         folder = out / ("full" if name == "gmm_snap" else name)
         if not _trained(folder, changes):
-            config = type(base)(**{**base.model_dump(), **changes})
             train_skill(skill, robot, data, folder, demos, epochs, overwrite=True,
-                        config=config, progress=progress)
-        meta = load_checkpoint(folder).meta
+                        config=preset("grounded", **changes)[0], progress=progress)
+        rmse = float(load_checkpoint(folder).meta.metrics.get("val_rmse_rad", math.nan))
         res = evaluate(skill, robot, trials, objects, "snap" if name == "gmm_snap" else None,
                        folder, first_seed)
         for r in res.rows:
-            rmse = float(meta.metrics.get("val_rmse_rad", math.nan))
             row = AblationRow(name, what, r.object, rmse, r.acc_s, r.acc_t, r.acc, r.executed,
                               r.scored, str(folder))
             rows.append(row)

@@ -135,9 +135,8 @@ def train_cmd(
     if changes:
         from pydantic import ValidationError
 
-        base = preset(input)[0]
-        try:    # validated, unlike model_copy
-            config = type(base)(**{**base.model_dump(), **changes})
+        try:
+            config = preset(input, **changes)[0]
         except ValidationError as e:
             msg = e.errors()[0]["msg"].removeprefix("Value error, ")
             raise typer.BadParameter(f"{msg} (with --input {input})") from None

@@ -30,11 +30,11 @@ from skillgraph.errors import CheckpointError, UnknownNameError
 #:   and were trained with degree 1, ``skillgraph train --centroid-degree 1``). The head starts
 #:   from a frozen ridge fit on those centroid features (``centroid_prior``; the network learns
 #:   the residual): side_grasp Acc_t on 90 scored unseen Fanta scenes went from 0.78 to 0.96
-#:   (desktop) and 0.73 to 0.98 (ALOHA); the humanoid's shipped checkpoints predate it. On the humanoid's
-#:   side_grasp demos (40 episodes, 32 for training) its validation RMSE on the moving arm is
-#:   0.142 / 0.095 / 0.085 rad on three seeded splits, where the paper's RGB-only model gives
-#:   0.55 / 0.45 / 0.45 (0.24 / 0.20 / 0.18 with the masked loss) and ridge regression on the
-#:   target's centroid 0.136 / 0.094 / 0.067 (all with ``--targets arms``; the default
+#:   (desktop) and 0.73 to 0.98 (ALOHA); the humanoid's shipped checkpoints predate it. On the
+#:   humanoid's side_grasp demos (40 episodes, 32 for training) its validation RMSE on the
+#:   moving arm is 0.142 / 0.095 / 0.085 rad on three seeded splits, where the paper's RGB-only
+#:   model gives 0.55 / 0.45 / 0.45 (0.24 / 0.20 / 0.18 with the masked loss) and ridge
+#:   regression on the target's centroid 0.136 / 0.094 / 0.067 (all with ``--targets arms``; the default
 #:   mirrored targets: 0.127 on the first split). Its checkpoint refines with ``gmm.mode``
 #:   ``none``: the paper's ``snap`` grasped 3 of 16 held-out Fanta scenes where a_in grasped
 #:   13; see ``skillgraph/policy/README.md``.
@@ -52,14 +52,18 @@ INPUT_PRESETS: dict[str, tuple[dict, dict]] = {
 TARGET_FORMS = ("auto", "mirrored", "arms")
 
 
-def preset(input: str = "grounded"):
-    """``(RASNetConfig, TrainConfig)`` of the ``input`` preset (see :data:`INPUT_PRESETS`)."""
+def preset(input: str = "grounded", **model_changes):
+    """``(RASNetConfig, TrainConfig)`` of the ``input`` preset (see :data:`INPUT_PRESETS`).
+
+    ``model_changes`` replace model fields and are validated with the rest (a pydantic
+    ``ValidationError`` for a combination the model refuses).
+    """
     from skillgraph.policy import RASNetConfig, TrainConfig
 
     if input not in INPUT_PRESETS:
         raise UnknownNameError("input preset", input, tuple(INPUT_PRESETS))
     model, training = INPUT_PRESETS[input]
-    return RASNetConfig(**model), TrainConfig(**training)
+    return RASNetConfig(**{**model, **model_changes}), TrainConfig(**training)
 
 
 def default_out(skill, robot: str) -> Path:

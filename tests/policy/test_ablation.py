@@ -7,13 +7,11 @@ import pytest
 from skillgraph.demos.ablation import VARIANTS, _trained, ablate
 from skillgraph.demos.training import preset
 from skillgraph.errors import CheckpointError, UnknownNameError
-from skillgraph.policy import RASNetConfig
 
 
 def test_every_variant_is_a_valid_change_of_the_preset():
-    base = preset("grounded")[0].model_dump()
     for changes, what in VARIANTS.values():
-        cfg = RASNetConfig(**{**base, **changes})
+        cfg = preset("grounded", **changes)[0]
         assert what and all(getattr(cfg, k) == v for k, v in changes.items())
     # the paper's components each have a row
     assert {"rope", "smb", "cmb", "gsm", "sdfe", "gmm_snap"} <= set(VARIANTS)
