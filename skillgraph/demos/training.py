@@ -34,9 +34,9 @@ from skillgraph.errors import CheckpointError, UnknownNameError
 #:   humanoid's side_grasp demos (40 episodes, 32 for training) its validation RMSE on the
 #:   moving arm is 0.142 / 0.095 / 0.085 rad on three seeded splits, where the paper's RGB-only
 #:   model gives 0.55 / 0.45 / 0.45 (0.24 / 0.20 / 0.18 with the masked loss) and ridge
-#:   regression on the target's centroid 0.136 / 0.094 / 0.067 (all with ``--targets arms``; the default
-#:   mirrored targets: 0.127 on the first split). Its checkpoint refines with ``gmm.mode``
-#:   ``none``: the paper's ``snap`` grasped 3 of 16 held-out Fanta scenes where a_in grasped
+#:   regression on the target's centroid 0.136 / 0.094 / 0.067 (all with ``--targets arms``;
+#:   the default mirrored targets: 0.127 on the first split). Its checkpoint refines with
+#:   ``gmm.mode`` ``none``: the paper's ``snap`` grasped 3 of 16 held-out Fanta scenes where a_in grasped
 #:   13; see ``skillgraph/policy/README.md``.
 #: * ``rgb``: the paper's RGB-only RASNet (``RASNetConfig()`` defaults).
 INPUT_PRESETS: dict[str, tuple[dict, dict]] = {
