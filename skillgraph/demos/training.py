@@ -19,25 +19,24 @@ from skillgraph.errors import CheckpointError, UnknownNameError
 
 #: ``skillgraph train``'s model and training settings when none are given, by ``input``:
 #:
-#: * ``grounded`` (the default): the input has a target channel, the box of the skill's object
-#:   as the rule-based planner grounds it; the head reads softargmax keypoints, the target's
-#:   centroid and spread (``head_target="centroid"``), standardised (``head_norm``), with
-#:   dropout 0.7 on the keypoints only, and learns at 10x the body's lr; the linear layer also
-#:   gets the centroid's quadratic monomials (``centroid_degree=2``: the joints are a smooth,
-#:   not a linear, function of where the object is; ridge regression from the centroid onto the
-#:   grippers' nominal side grasps misses the grasp frame by 1.2-2.1 cm with degree 1 and by
-#:   0.4-0.9 cm with degree 2, leave-one-out; the humanoid's shipped checkpoints predate this
-#:   and were trained with degree 1, ``skillgraph train --centroid-degree 1``). The head starts
-#:   from a frozen ridge fit on those centroid features (``centroid_prior``; the network learns
-#:   the residual): side_grasp Acc_t on 90 scored unseen Fanta scenes went from 0.78 to 0.96
-#:   (desktop) and 0.73 to 0.98 (ALOHA); the humanoid's shipped checkpoints predate it. On the
-#:   humanoid's side_grasp demos (40 episodes, 32 for training) its validation RMSE on the
-#:   moving arm is 0.142 / 0.095 / 0.085 rad on three seeded splits, where the paper's RGB-only
-#:   model gives 0.55 / 0.45 / 0.45 (0.24 / 0.20 / 0.18 with the masked loss) and ridge
-#:   regression on the target's centroid 0.136 / 0.094 / 0.067 (all with ``--targets arms``;
-#:   the default mirrored targets: 0.127 on the first split). Its checkpoint refines with
-#:   ``gmm.mode`` ``none``: the paper's ``snap`` grasped 3 of 16 held-out Fanta scenes where a_in grasped
-#:   13; see ``skillgraph/policy/README.md``.
+#: * ``grounded`` (the default): the input has a target channel, the box of the skill's object as
+#:   the rule-based planner grounds it; the head reads softargmax keypoints, the target's centroid
+#:   and spread (``head_target="centroid"``), standardised (``head_norm``), with dropout 0.7 on the
+#:   keypoints only, and learns at 10x the body's lr; the linear layer also gets the centroid's
+#:   quadratic monomials (``centroid_degree=2``: the joints are a smooth, not a linear, function of
+#:   where the object is; ridge regression from the centroid onto the grippers' nominal side grasps
+#:   misses the grasp frame by 1.2-2.1 cm with degree 1 and by 0.4-0.9 cm with degree 2,
+#:   leave-one-out; the humanoid's shipped checkpoints predate this and were trained with degree 1,
+#:   ``skillgraph train --centroid-degree 1``). The head starts from a frozen ridge fit on those
+#:   centroid features (``centroid_prior``; the network learns the residual): side_grasp Acc_t on 90
+#:   scored unseen Fanta scenes went from 0.78 to 0.96 (desktop) and 0.73 to 0.98 (ALOHA); the
+#:   humanoid's shipped checkpoints predate it. On the humanoid's side_grasp demos (40 episodes, 32
+#:   for training) its validation RMSE on the moving arm is 0.142 / 0.095 / 0.085 rad on three
+#:   seeded splits, where the paper's RGB-only model gives 0.55 / 0.45 / 0.45 (0.24 / 0.20 / 0.18
+#:   with the masked loss) and ridge regression on the target's centroid 0.136 / 0.094 / 0.067 (all
+#:   with ``--targets arms``; the default mirrored targets: 0.127 on the first split). Its
+#:   checkpoint refines with ``gmm.mode`` ``none``: the paper's ``snap`` grasped 3 of 16 held-out
+#:   Fanta scenes where a_in grasped 13; see ``skillgraph/policy/README.md``.
 #: * ``rgb``: the paper's RGB-only RASNet (``RASNetConfig()`` defaults).
 INPUT_PRESETS: dict[str, tuple[dict, dict]] = {
     "grounded": ({"target_channel": "box", "head_pool": "softargmax", "head_target": "centroid",
