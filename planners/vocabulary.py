@@ -38,6 +38,8 @@ SKIN = _c("skin", ((5, 60, 120), (18, 150, 255)))
 # Pale blue plastic (a water bottle): blue hue, half saturated. Saturated blues (an obstacle,
 # water) are not it.
 LIGHT_BLUE = _c("light blue", ((99, 75, 90), (111, 140, 255)))
+# Pale pink plastic (a spray bottle): the magenta ball's hue, half its saturation.
+PINK = _c("pink", ((156, 60, 110), (174, 150, 255)))
 TEAL = _c("teal", ((86, 170, 40), (98, 255, 255)))
 # Lime plastic (a waste bin): between the yellow box (H 27) and the green can (H 65).
 LIME = _c("lime", ((33, 150, 60), (43, 255, 255)))
@@ -53,6 +55,8 @@ VOCABULARY: list[Entry] = [
           category="paper", colour=WHITE, typical_shape="thin_flat"),
     Entry(name="bottle", aliases=["bottle", "water bottle", "water"], category="bottle",
           colour=LIGHT_BLUE, typical_shape="cylindrical"),
+    Entry(name="spray", aliases=["spray", "spray bottle", "sprayer", "cleaner", "spray cleaner"],
+          category="bottle", colour=PINK, trim=WHITE, typical_shape="cylindrical"),
     Entry(name="cup", aliases=["cup", "glass", "tumbler"], category="container", colour=TEAL,
           typical_shape="container"),
     Entry(name="bin", aliases=["bin", "trash", "trash can", "rubbish bin", "waste bin", "wastebasket",

@@ -36,6 +36,9 @@ CASES: list[Case] = [
     Case("deliver/coke", "bar", "coke", ("lift_up", "deliver")),
     Case("deliver/tissue", "bar", "tissue", ("top_pinch", "deliver")),
     Case("pour/bottle", "pour", "bottle", ("side_grasp", "pour")),
+    # zero-shot objects (no demonstrations): the coke upright here, the spray bottle
+    Case("side_grasp/coke (upright)", "zero_shot", "coke", ("side_grasp",)),
+    Case("side_grasp/spray", "zero_shot", "spray", ("side_grasp",)),
 ]
 
 

@@ -14,6 +14,7 @@ from skillgraph.sim.objects import (
     LIME,
     MAGENTA,
     ORANGE,
+    PINK,
     PURPLE,
     RED,
     TEAL,
@@ -24,6 +25,7 @@ from skillgraph.sim.objects import (
     Block,
     Can,
     SimObject,
+    SprayBottle,
     SquashedCan,
     WaterDrop,
 )
@@ -34,6 +36,10 @@ CATALOG: dict[str, SimObject] = {
         Can(name="fanta", colour=ORANGE),
         Can(name="sprite", colour=GREEN),
         SquashedCan(name="squashed_coke", colour=RED),
+        # Zero-shot objects: never demonstrated (RASNet-GMM issue: an upright Coke can, a spray
+        # bottle); the side grasp learned on the Fanta is evaluated on them as they are.
+        Can(name="coke_can", colour=RED),
+        SprayBottle(name="spray_bottle", colour=PINK),
         Block(
             name="tissue",
             kind="tissue",

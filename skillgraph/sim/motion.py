@@ -184,7 +184,8 @@ def scene_obstacles(world, skip: tuple[str, ...] = ()):
 
 
 def _part_obstacles(name: str, parts, world_from_obj: np.ndarray):
-    """Boxes stay boxes; capsules become cylinders as long as the capsule (caps included)."""
+    """Boxes and cylinders stay as they are; capsules become cylinders as long as the capsule
+    (caps included)."""
     from skillgraph.kinematics.collision import Obstacle
     from skillgraph.sim.pose import matrix_to_quat, quat_to_matrix
 
@@ -197,7 +198,10 @@ def _part_obstacles(name: str, parts, world_from_obj: np.ndarray):
         if p.radius == 0.0:
             out.append(Obstacle.box(f"{name}:{i}", tuple(2 * np.array(p.half_extents)), pose[:3, 3], quat))
         elif p.length > 0.0:
-            out.append(Obstacle.cylinder(f"{name}:{i}", p.radius, p.length + 2 * p.radius, pose[:3, 3], quat))
+            import pybullet
+
+            caps = 0.0 if p.shape == pybullet.GEOM_CYLINDER else 2 * p.radius
+            out.append(Obstacle.cylinder(f"{name}:{i}", p.radius, p.length + caps, pose[:3, 3], quat))
         else:
             out.append(Obstacle.sphere(f"{name}:{i}", p.radius, pose[:3, 3]))
     return out

@@ -45,6 +45,7 @@ PURPLE: RGBA = (0.45, 0.20, 0.70, 1.0)  # mug distractor, ~270 deg
 MAGENTA: RGBA = (0.85, 0.15, 0.60, 1.0)  # ball distractor, ~321 deg
 BLUE: RGBA = (0.10, 0.20, 0.75, 1.0)  # obstacle, ~231 deg
 LIME: RGBA = (0.62, 0.80, 0.10, 1.0)  # bin, ~75 deg (between the yellow box and the green can)
+PINK: RGBA = (0.95, 0.55, 0.75, 1.0)  # spray bottle, ~330 deg, half saturated (the ball is fully)
 SILVER: RGBA = (0.78, 0.78, 0.80, 1.0)  # can lids and rims
 TABLE_GREY: RGBA = (0.58, 0.58, 0.56, 1.0)
 LEG_GREY: RGBA = (0.30, 0.30, 0.30, 1.0)
@@ -256,6 +257,68 @@ class Can(SimObject):
             lambda: client.createCollisionShape(client.GEOM_CYLINDER, radius=r, height=h),
         )
         return self._mesh_shapes(client, mesh, (self.colour, self.metal), col)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SprayBottle(SimObject):
+    """A trigger spray bottle: a round body, a shoulder up to a neck, and a white trigger head
+    on top whose nozzle sticks out along +x. Origin on the body's axis, at mid-height of the
+    bounds; collision is the body, the neck and the head as primitives."""
+
+    kind: str = "spray_bottle"
+    mass_kg: float = 0.3
+    body_radius_m: float = 0.030
+    body_height_m: float = 0.160
+    neck_radius_m: float = 0.014
+    neck_top_m: float = 0.200
+    head_m: tuple[float, float, float] = (0.060, 0.028, 0.035)  # x, y, z extents
+    head_back_m: float = 0.015  # the head's back face behind the axis (the nozzle is in front)
+    trim: RGBA = WHITE
+
+    @property
+    def height_m(self) -> float:
+        return self.neck_top_m + self.head_m[2]
+
+    @property
+    def bounds_m(self) -> tuple[Vec3, Vec3]:
+        r, h = self.body_radius_m, self.height_m
+        front = max(r, self.head_m[0] - self.head_back_m)
+        return (-r, -r, -h / 2), (front, r, h / 2)
+
+    @property
+    def size_m(self) -> Vec3:
+        lo, hi = self.bounds_m
+        return tuple(b - a for a, b in zip(lo, hi, strict=True))  # type: ignore[return-value]
+
+    def _head_centre(self) -> Vec3:
+        hx, _, hz = self.head_m
+        return (hx / 2 - self.head_back_m, 0.0, self.neck_top_m + hz / 2 - self.height_m / 2)
+
+    def _shapes(self, client: SimClient) -> Shapes:
+        r, n = self.body_radius_m, self.neck_radius_m
+        profile = [(0, 0), (r, 0), (r, self.body_height_m), (n, self.body_height_m + 0.02),
+                   (n, self.neck_top_m), (0, self.neck_top_m)]
+        body = _mesh.lathe(profile, [0] * (len(profile) - 1), 2, segments=40)
+        body = body.transformed(translation(0, 0, -self.height_m / 2))
+        head = _mesh.box_mesh(np.asarray(self.head_m) / 2, 1, 2).transformed(
+            translation(*self._head_centre()))
+        mesh = _mesh.merge([body, head])
+        col = client.cached(("spray", self), lambda: compound_shape(client, self._parts))
+        return self._mesh_shapes(client, mesh, (self.colour, self.trim), col)
+
+    @cached_property
+    def _parts(self) -> list[Part]:
+        # also what the motion checker sees (``scene_obstacles``): body, neck and head as they are
+        h0 = self.height_m / 2
+        neck_len = self.neck_top_m - self.body_height_m
+        return [
+            Part(pybullet.GEOM_CYLINDER, radius=self.body_radius_m, length=self.body_height_m,
+                 position=(0, 0, self.body_height_m / 2 - h0)),
+            Part(pybullet.GEOM_CYLINDER, radius=self.neck_radius_m, length=neck_len,
+                 position=(0, 0, self.body_height_m + neck_len / 2 - h0)),
+            Part(pybullet.GEOM_BOX, half_extents=tuple(np.asarray(self.head_m) / 2),
+                 position=self._head_centre()),
+        ]
 
 
 @dataclass(frozen=True, kw_only=True)

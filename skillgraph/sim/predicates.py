@@ -30,14 +30,14 @@ from skillgraph.sim.pose import quat_to_matrix
 
 # The object kinds the scene catalog knows, and the shape each one really has.
 TRUE_SHAPE = {
-    "can": "cylindrical", "bottle": "cylindrical", "squashed_can": "crushed", "tissue": "thin_flat",
+    "can": "cylindrical", "bottle": "cylindrical", "spray_bottle": "cylindrical", "squashed_can": "crushed", "tissue": "thin_flat",
     "hand": "hand", "cup": "container", "mug": "container", "bin": "container", "box": "unknown", "ball": "unknown",
     "obstacle": "unknown",
 }
 # Upright: the body's z axis within upright_deg of vertical; for the flat kinds (a squashed
 # can, a tissue) that is lying on their flat side, as they rest (a placed one must be, too).
-_UPRIGHT_KINDS = {"can", "bottle", "cup", "mug", "box", "squashed_can", "tissue"}
-_GRASPABLE = {"can", "bottle", "squashed_can", "tissue", "cup", "mug", "box", "ball"}
+_UPRIGHT_KINDS = {"can", "bottle", "spray_bottle", "cup", "mug", "box", "squashed_can", "tissue"}
+_GRASPABLE = {"can", "bottle", "spray_bottle", "squashed_can", "tissue", "cup", "mug", "box", "ball"}
 # Containers things are put into (Inside); a cup receives water (Poured), not cans.
 _OPEN_BINS = {"bin"}
 

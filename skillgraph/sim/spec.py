@@ -228,6 +228,22 @@ SCENES: dict[str, SceneSpec] = {
         objects=["bottle", ObjectEntry(item="cup", near=Near(of="bottle", max_m=0.25))],
         water=WaterSpec(inside="bottle", count=30),
     ),
+    # The bar with objects no skill was demonstrated on (the RASNet-GMM issue's zero-shot
+    # setting): an upright Coke can and a spray bottle where the Fanta and the squashed Coke
+    # were; the Sprite, the tissue, the hand and the distractors as in ``bar``.
+    "zero_shot": SceneSpec(
+        name="zero_shot",
+        objects=[
+            ObjectEntry(item="coke_can", name="coke"),
+            ObjectEntry(item="spray_bottle", name="spray"),
+            "sprite",
+            "tissue",
+            "hand",
+            "box",
+            ObjectEntry(item="mug", p_include=0.5),
+        ],
+        clearance_m=0.05,
+    ),
     # "Put all the cans in the bin": the bin stands in the middle at the table's near edge, where
     # both arms reach it (each can goes in with the hand that took it, no pass) and where it is
     # not in the way of a hand coming for a can behind it.
@@ -244,7 +260,8 @@ SCENES: dict[str, SceneSpec] = {
     ),
 }
 """The named scenes: ``bar`` (drinks, tissue, squashed can, the human hand, 1-2 distractors),
-``pour`` (an open bottle holding water drops, a cup) and ``bin`` (three cans, a bin in the
+``pour`` (an open bottle holding water drops, a cup), ``zero_shot`` (the bar with an upright
+Coke can and a spray bottle, never demonstrated) and ``bin`` (three cans, a bin in the
 middle)."""
 
 

@@ -86,7 +86,7 @@ def test_refuses_other_datasets_and_folders(tmp_path):
     with pytest.raises(DatasetError, match="not empty"):
         collect("side_grasp", "humanoid", 1, out_dir=tmp_path / "busy", run_episode=FakeRunner())
     assert (tmp_path / "busy" / "notes.txt").read_text() == "mine"
-    with pytest.raises(UnknownNameError, match="available: fanta, sprite"):
+    with pytest.raises(UnknownNameError, match="available: coke, fanta, spray, sprite"):
         run(tmp_path, 1, FakeRunner(), objects=["tissue"])
     with pytest.raises(UnknownNameError, match="unknown skill 'wave'"):
         collect("wave", "humanoid", 1, out_dir=tmp_path / "w", run_episode=FakeRunner())
@@ -144,7 +144,7 @@ def test_seed_budget(tmp_path):
 
 @pytest.mark.parametrize("args, code, message", [
     (["collect", "wave"], 3, "unknown skill 'wave'"),
-    (["collect", "side_grasp", "--objects", "fanta,tissue"], 3, "available: fanta, sprite"),
+    (["collect", "side_grasp", "--objects", "fanta,tissue"], 3, "available: coke, fanta, spray, sprite"),
     (["train", "side_grasp", "--data", "{tmp}/none"], 15, "no demonstration dataset"),
     (["eval", "side_grasp", "--gmm", "soft"], 3, "unknown GMM mode 'soft'"),
     (["train", "side_grasp", "--input", "rgb", "--centroid-prior"], 2,
