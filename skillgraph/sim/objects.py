@@ -261,9 +261,11 @@ class Can(SimObject):
 
 @dataclass(frozen=True, kw_only=True)
 class SprayBottle(SimObject):
-    """A trigger spray bottle: a round body, a shoulder up to a neck, and a white trigger head
-    on top whose nozzle sticks out along +x. Origin on the body's axis, at mid-height of the
-    bounds; collision is the body, the neck and the head as primitives."""
+    """A trigger spray bottle: round body, neck, and a white head whose nozzle points along +x.
+
+    Origin on the body's axis, at mid-height of the bounds; collision is the body, the neck and
+    the head as primitives.
+    """
 
     kind: str = "spray_bottle"
     mass_kg: float = 0.3

@@ -1,5 +1,7 @@
-"""The zero-shot objects (never demonstrated): an upright Coke can and a spray bottle, in the
-``zero_shot`` scene; the planner finds each from the pixels and picks the side grasp."""
+"""The zero-shot objects (never demonstrated): an upright Coke can and a spray bottle.
+
+In the ``zero_shot`` scene the planner finds each from the pixels and picks the side grasp.
+"""
 
 import numpy as np
 import pytest
