@@ -118,6 +118,10 @@ def train_cmd(
         "--centroid-prior/--no-centroid-prior", help="With the grounded input: start from a "
         "frozen ridge fit of the joints on the target's centroid, the network learning the "
         "residual (default: the preset's).")] = None,
+    centroid_anchor: Annotated[str | None, typer.Option(
+        "--centroid-anchor", help="With the grounded input: mean (the target's centroid) or "
+        "base (the bottom of its region, where it stands: the same for objects of any "
+        "height) as the point the centroid features place (default: the preset's, mean).")] = None,
     labels: Annotated[str, typer.Option(
         "--labels", help="nominal: the demonstrator's clutter-free key pose (the run-time "
         "search turns it away from clutter); executed: the one it took; auto (default): "
@@ -130,7 +134,8 @@ def train_cmd(
     from skillgraph.demos.training import preset, train_skill
 
     changes = {k: v for k, v in (("centroid_degree", centroid_degree),
-                                 ("centroid_prior", centroid_prior)) if v is not None}
+                                 ("centroid_prior", centroid_prior),
+                                 ("centroid_anchor", centroid_anchor)) if v is not None}
     config = None
     if changes:
         from pydantic import ValidationError

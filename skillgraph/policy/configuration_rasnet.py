@@ -153,6 +153,13 @@ class RASNetConfig(BaseModel):
         "are a smooth but not a linear function of where the object is in the image; measured "
         "on the side_grasp demos, a ridge fit of degree 1 in the grounded box's centroid puts "
         "the hand 1.8 cm (median) off the demonstrated key pose, degree 2 1.0 cm")
+    centroid_anchor: Literal["mean", "base"] = Field(
+        "mean", description="with head_target centroid: which point of the target the "
+        "features (and their monomials) place. mean: the region's centroid, with its spread in "
+        "x and y. base: where a standing object meets the table, the bottom of the region "
+        "(mean y + sqrt(3) std y, exact for an upright rectangle), with the spread in x only: "
+        "the centroid of a taller object sits higher in the frame than a can's at the same "
+        "spot, and a network trained on cans of one height read it as a can further away")
     centroid_prior: bool = Field(
         False, description="with head_target centroid: a second linear map from the centroid "
         "features (mean, spread and monomials, as measured) to the joints, added to the "

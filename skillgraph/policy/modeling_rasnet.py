@@ -27,6 +27,8 @@ biases depend on the fixed input contract); ``forward`` creates nothing.
 
 from __future__ import annotations
 
+import math
+
 from typing import NamedTuple
 
 import torch
@@ -209,7 +211,9 @@ class RASNet(nn.Module):
             head_size = config.stage_size(NUM_STAGES - 1)
             head_size = (head_size[0] // 2, head_size[1] // 2)   # F_3's size
         self.head_size = head_size
-        n_extra = (4 + _n_monomials(config.centroid_degree)) * (config.head_target == "centroid")
+        n_moments = 4 if config.centroid_anchor == "mean" else 3
+        n_extra = ((n_moments + _n_monomials(config.centroid_degree))
+                   * (config.head_target == "centroid"))
         self.head = ActionHead(config.channels[3] + (config.head_target == "map"), head_size,
                                config, extra_features=n_extra)
         self.prior = None
@@ -257,8 +261,11 @@ class RASNet(nn.Module):
         return out if self.prior is None else out + self.prior(extra)
 
     def centroid_features(self, target: Tensor) -> Tensor:
-        """(B, 1, H, W) target channel -> (B, E): its moments and the centroid's monomials."""
+        """(B, 1, H, W) target channel -> (B, E): its moments and the anchor's monomials."""
         extra = target_moments(target, self.input_grid)
+        if self.config.centroid_anchor == "base":  # x, the region's bottom, the spread in x
+            extra = torch.stack([extra[:, 0], extra[:, 1] + math.sqrt(3.0) * extra[:, 3],
+                                 extra[:, 2]], dim=1)
         if self.config.centroid_degree > 1:
             extra = torch.cat([extra, centroid_monomials(extra[:, :2],
                                                          self.config.centroid_degree)], 1)

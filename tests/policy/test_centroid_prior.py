@@ -92,3 +92,24 @@ def test_batchnorm_never_trains_on_a_batch_of_one(tmp_path):
         train(one, RASNetConfig(**TINY), tmp_path / "ck1", robot="r", skill="s",
               train_config=tcfg, progress=False)
     assert not (tmp_path / "ck1").exists()
+
+
+def test_the_base_anchor_places_objects_of_any_height_where_they_stand():
+    """Two upright boxes on the same spot, one twice as tall: the base features agree.
+
+    The centroid ones do not (the taller one's centre is higher in the frame).
+    """
+    def region(top: int) -> torch.Tensor:
+        r = torch.zeros(1, 1, 64, 64)
+        r[..., top:48, 20:30] = 1.0
+        return r
+
+    short, tall = region(32), region(16)
+    base = RASNet(RASNetConfig(**{**TINY, "centroid_anchor": "base"}, output_dim=4))
+    mean = RASNet(RASNetConfig(**TINY, output_dim=4))
+    fb = base.centroid_features(torch.cat([short, tall]))
+    fm = mean.centroid_features(torch.cat([short, tall]))
+    assert fb.shape[1] == fm.shape[1] - 1  # no spread in y
+    # the bottom to within the half-pixel a discrete rectangle's sqrt(3) std is off by
+    assert (fb[0] - fb[1]).abs().max() < 2.0 / 64
+    assert (fm[0, 1] - fm[1, 1]).abs() > 0.2

@@ -149,6 +149,7 @@ def test_seed_budget(tmp_path):
     (["eval", "side_grasp", "--gmm", "soft"], 3, "unknown GMM mode 'soft'"),
     (["train", "side_grasp", "--input", "rgb", "--centroid-prior"], 2,
      "centroid_prior needs head_target centroid (with --input rgb)"),
+    (["train", "side_grasp", "--centroid-anchor", "top"], 2, "Input should be 'mean' or 'base'"),
 ])
 def test_cli_errors_are_one_line(args, code, message, tmp_path, monkeypatch, capsys):
     from skillgraph import cli
