@@ -28,7 +28,6 @@ biases depend on the fixed input contract); ``forward`` creates nothing.
 from __future__ import annotations
 
 import math
-
 from typing import NamedTuple
 
 import torch
