@@ -108,7 +108,9 @@ class CollisionChecker:
         margin_m: Report pairs closer than this (0: only actual contact).
         scene_margin_m: The margin of robot-obstacle pairs, if not ``margin_m`` (clearance from
             the scene without flagging links that sit close to each other by design).
-        touch_ok: Obstacle names the hands may touch (the object being grasped).
+        touch_ok: Obstacle names the hands may touch (the object being grasped); an
+            obstacle named ``name:i`` is part ``i`` of a compound object ``name`` and may be
+            touched when ``name`` may.
 
     """
 
@@ -199,9 +201,14 @@ class CollisionChecker:
             for i in range(self._n_robot):
                 if objs[i].parentJoint == 0:
                     continue
-                if self._link[i] in hand_of and self._link[o] in self.touch_ok:
+                if self._link[i] in hand_of and self._owner(self._link[o]) in self.touch_ok:
                     continue
                 gm.addCollisionPair(pin.CollisionPair(i, o))
+
+    @staticmethod
+    def _owner(obstacle: str) -> str:
+        """The object an obstacle belongs to: ``spray:0`` -> ``spray`` (compound parts)."""
+        return obstacle.partition(":")[0]
 
     @property
     def n_pairs(self) -> int:

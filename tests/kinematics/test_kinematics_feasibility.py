@@ -82,6 +82,18 @@ def test_collision_free_grasp_is_found_and_the_object_may_touch_the_hand(model, 
     assert {v.subject for v in strict.violations} <= set(model.profile.hands["right"].contact_links)
 
 
+def test_the_parts_of_a_compound_object_may_touch_the_hand_like_the_object(model, right_ik):
+    """A spray bottle's body is obstacle ``spray:0``: grasping ``spray`` lets the hand touch it,
+    and nothing else of the same shape ("spraycan:0", another object)."""
+    body = Obstacle.cylinder("spray:0", 0.033, 0.122, (0.42, -0.12, 0.811))
+    closed = model.hand_q("right", "side_grasp")
+    target = Target.axis_aligned([0.42, -0.12, 0.811], [0, 1, 0], [0, 0, -1])
+    assert check_target(right_ik, target, closed, [TABLE, body], touch_ok=["spray"]).feasibility.ok
+    other = Obstacle.cylinder("spraycan:0", 0.033, 0.122, (0.42, -0.12, 0.811))
+    assert not check_target(right_ik, target, closed, [TABLE, other],
+                            touch_ok=["spray"]).feasibility.ok
+
+
 def test_path_through_an_obstacle_is_caught_midway(model):
     """Both ends are clear; a ball sits where the hand passes halfway along the second segment."""
     a = model.q_from_dict({"r_shoulder_pitch": -1.4, "r_shoulder_roll": -0.5, "r_elbow": 0.4})
