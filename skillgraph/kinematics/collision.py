@@ -207,7 +207,7 @@ class CollisionChecker:
 
     @staticmethod
     def _owner(obstacle: str) -> str:
-        """The object an obstacle belongs to: ``spray:0`` -> ``spray`` (compound parts)."""
+        """Return the object an obstacle belongs to: ``spray:0`` -> ``spray`` (compound parts)."""
         return obstacle.partition(":")[0]
 
     @property
