@@ -186,6 +186,8 @@ def scene_obstacles(world, skip: tuple[str, ...] = ()):
 def _part_obstacles(name: str, parts, world_from_obj: np.ndarray):
     """Boxes and cylinders stay as they are; capsules become cylinders as long as the capsule
     (caps included)."""
+    import pybullet
+
     from skillgraph.kinematics.collision import Obstacle
     from skillgraph.sim.pose import matrix_to_quat, quat_to_matrix
 
@@ -198,8 +200,6 @@ def _part_obstacles(name: str, parts, world_from_obj: np.ndarray):
         if p.radius == 0.0:
             out.append(Obstacle.box(f"{name}:{i}", tuple(2 * np.array(p.half_extents)), pose[:3, 3], quat))
         elif p.length > 0.0:
-            import pybullet
-
             caps = 0.0 if p.shape == pybullet.GEOM_CYLINDER else 2 * p.radius
             out.append(Obstacle.cylinder(f"{name}:{i}", p.radius, p.length + caps, pose[:3, 3], quat))
         else:

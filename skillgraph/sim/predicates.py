@@ -30,7 +30,8 @@ from skillgraph.sim.pose import quat_to_matrix
 
 # The object kinds the scene catalog knows, and the shape each one really has.
 TRUE_SHAPE = {
-    "can": "cylindrical", "bottle": "cylindrical", "spray_bottle": "cylindrical", "squashed_can": "crushed", "tissue": "thin_flat",
+    "can": "cylindrical", "bottle": "cylindrical", "spray_bottle": "cylindrical",
+    "squashed_can": "crushed", "tissue": "thin_flat",
     "hand": "hand", "cup": "container", "mug": "container", "bin": "container", "box": "unknown", "ball": "unknown",
     "obstacle": "unknown",
 }
