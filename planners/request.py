@@ -49,11 +49,12 @@ _PUT = re.compile(
     r"^(?:.*?\b)?(?:put|place|drop|throw|move)\b(?P<what>.*?)\b(?:into|inside|in|onto|on)\b"
     r"(?P<into>.+)"
 )
+_SHAKE = re.compile(r"\bshake\b.*\bhands?\b|\bhandshake\b")
 _PICK = re.compile(r"^(?:.*?\b)?(?:pick up|pick|grab|take|lift|hold)\b(?P<what>.+)")
 
 
 class Request(NamedTuple):
-    goal: Literal["deliver", "pour", "pick", "put"]
+    goal: Literal["deliver", "pour", "pick", "put", "shake"]
     targets: list[str]  # cleaned phrases, in the order asked for
     into: str | None = None  # for pour and put: the receiving container's phrase
     recipient: str = "hand"
@@ -89,6 +90,8 @@ def parse(instruction: str) -> Request:
     text = " ".join(
         instruction.lower().replace("?", " ").replace("!", " ").replace(".", " ").split()
     )
+    if _SHAKE.search(text):  # "Shake my hand", "shake hands", "give me a handshake"
+        return Request("shake", ["hand"])
     m = _POUR.search(text)
     if m:
         what = _clean(m["what"]) or "water"

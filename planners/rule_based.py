@@ -65,6 +65,7 @@ from skillgraph import (
     PlanningError,
     Poured,
     Present,
+    Shaken,
     ShapeIs,
     SkillGraph,
     SkillGraphError,
@@ -202,7 +203,9 @@ class RuleBasedPlanner(Planner):
         into = None
         if request.goal == "put":  # the container first: without it there is nothing to plan
             into = self._container(request, seen, observation, context, trace, clock, percepts)
-        for phrase in request.targets:
+        if request.goal == "shake":
+            targets.append(self._shake(g, seen, observation, context, trace, clock, percepts))
+        for phrase in request.targets if request.goal != "shake" else ():
             with clock.stage("ground"):
                 found = self._ground(phrase, seen, context, trace, every=request.every)
             for target in found:
@@ -604,6 +607,27 @@ class RuleBasedPlanner(Planner):
             f"no registered skill can make {goal} true" + (f": {'; '.join(tried)}" if tried else "")
             + (f"; planned so far: {', '.join(so_far)}" if so_far else "")
         )
+
+    def _shake(self, g, seen, obs, context, trace, clock, percepts) -> str:
+        """Plan a handshake: the offered hand, taken by the arm on its side (the other when
+        that one is full); return the hand's name."""
+        with clock.stage("ground"):
+            hand = self._ground("hand", seen, context, trace)[0]
+        percepts[hand.name] = Percept(hand.name, hand.box, hand.mask, "hand")
+        y = self._recipient_y(hand, obs)
+        arm = "right" if y is None or y <= 0 else "left"
+        other = "left" if arm == "right" else "right"
+        state = context.state
+        if state and HandEmpty(arm) not in state and HandEmpty(other) in state:
+            arm = other
+        side = "" if y is None else f" (y {y:+.2f} m)"
+        trace.append(TraceStep(step="choose", data={"object": hand.name, "arm": arm},
+                               detail=f"shake the {hand.name} with the {arm} hand (its side{side})"))
+        empty = not context.state or HandEmpty(arm) in context.state
+        facts = State({Present(hand.name), ShapeIs(hand.name, "hand"),
+                       *([HandEmpty(arm)] if empty else [])})
+        self._goal(g, None, Shaken(hand.name, arm), hand.name, arm, {}, facts, trace)
+        return hand.name
 
     def _pour(self, g, prev, obj, arm, request, seen, obs, context, trace, clock, percepts) -> str:
         with clock.stage("ground"):

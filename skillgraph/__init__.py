@@ -42,6 +42,7 @@ from skillgraph.predicates import (
     Poured,
     Predicate,
     Present,
+    Shaken,
     ShapeIs,
     State,
     Upright,

@@ -39,6 +39,8 @@ CASES: list[Case] = [
     # zero-shot objects (no demonstrations): the coke upright here, the spray bottle
     Case("side_grasp/coke (upright)", "zero_shot", "coke", ("side_grasp",)),
     Case("side_grasp/spray", "zero_shot", "spray", ("side_grasp",)),
+    # the side grasp's third zero-shot test: an offered hand, clasped and held for a second
+    Case("handshake/hand", "handshake", "hand", ("handshake",)),
 ]
 
 

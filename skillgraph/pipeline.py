@@ -138,10 +138,10 @@ def _robot_state(world):
 
 def _goal_missing(plan: Plan, expected, world) -> list[str]:
     """Lasting results the graph promised (deliveries, pours) that do not hold in the world."""
-    from skillgraph.predicates import Delivered, Inside, Poured
+    from skillgraph.predicates import Delivered, Inside, Poured, Shaken
 
     live = world.state()
-    goals = [p for p in expected if isinstance(p, (Delivered, Poured, Inside))]
+    goals = [p for p in expected if isinstance(p, (Delivered, Poured, Inside, Shaken))]
     return [str(p) for p in goals if p not in live]
 
 

@@ -132,6 +132,15 @@ class Delivered(Predicate):
 
 
 @dataclasses.dataclass(frozen=True)
+class Shaken(Predicate):
+    """The ``arm``'s hand held the human hand ``hand`` in a handshake: the thumb and two fingers
+    (a gripper: both jaws) touching it throughout a one-second hold."""
+
+    hand: str
+    arm: str
+
+
+@dataclasses.dataclass(frozen=True)
 class Poured(Predicate):
     """The contents of ``src`` are in ``dst``."""
 

@@ -111,7 +111,9 @@ def check_seeds(seeds: range, meta, checkpoint: Path) -> None:
 
 
 def instruction_for(case: Case) -> str:
-    return "Pour water into the cup" if "pour" in case.chain else f"I want {case.obj}"
+    if "pour" in case.chain:
+        return "Pour water into the cup"
+    return "Shake my hand" if "handshake" in case.chain else f"I want {case.obj}"
 
 
 def scene_chain(graph) -> list[str]:
@@ -218,9 +220,9 @@ def evaluate(skill: str, robot: str = "humanoid", trials: int = 20,
         DatasetError: evaluation seeds overlap the training seeds.
 
     """
-    from skillgraph.errors import SkillGraphError, UnknownNameError
+    from skillgraph.errors import CheckpointError, SkillGraphError, UnknownNameError
     from skillgraph.policy.checkpoint import load_checkpoint
-    from skillgraph.policy.sim_policy import RASNetSimPolicy, find_checkpoint
+    from skillgraph.policy.sim_policy import RASNetSimPolicy, find_checkpoint, trained_for
     from skillgraph.registry import load_robot, planners, skills
     from skillgraph.sim.expert import ExpertPolicy
 
@@ -240,7 +242,10 @@ def evaluate(skill: str, robot: str = "humanoid", trials: int = 20,
     route = ExpertPolicy()
     if policy == "rasnet":
         path = Path(checkpoint) if checkpoint is not None else find_checkpoint(sk, profile.name)
-        learned_policy = load_checkpoint(path, expect_skill=skill, expect_robot=profile.name)
+        learned_policy = load_checkpoint(path, expect_robot=profile.name)
+        if learned_policy.skill not in trained_for(sk):
+            raise CheckpointError(f"{path}: checkpoint is for skill {learned_policy.skill!r}, "
+                                  f"expected {' or '.join(sorted(trained_for(sk)))}")
         check_seeds(seeds, learned_policy.meta, path)
         learned = RASNetSimPolicy({skill: learned_policy}, gmm_mode=gmm, search=search)
         route = _Route(skill, learned, ExpertPolicy())

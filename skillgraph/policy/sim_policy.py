@@ -45,6 +45,12 @@ def checkpoint_name(skill) -> str:
     return getattr(skill, "checkpoint", None) or skill.name
 
 
+def trained_for(skill) -> set[str]:
+    """The skills whose checkpoints ``skill`` runs: its own, and the one it names as its
+    ``checkpoint`` (the handshake runs the side grasp's, zero-shot)."""
+    return {skill.name, checkpoint_name(skill)}
+
+
 def checkpoint_roots(skill) -> list[Path]:
     """Folders searched for ``skill``'s checkpoint, in order."""
     roots = [Path(p).resolve() for p in os.environ.get(ENV_ROOTS, "").split(os.pathsep) if p]
@@ -71,7 +77,7 @@ def find_checkpoint(skill, robot: str) -> Path:
             if not (folder / "config.json").is_file():
                 continue
             meta = read_meta(folder)
-            if meta.skill == skill.name and meta.robot == robot:
+            if meta.skill in trained_for(skill) and meta.robot == robot:
                 return folder
             rejected.append(f"{folder} (skill {meta.skill!r}, robot {meta.robot!r})")
     if rejected:
@@ -144,14 +150,17 @@ class RASNetSimPolicy:
             return self._loaded[key]
         given = self._given.get(skill.name)
         if given is not None:
-            if (given.skill, given.robot) != key:
+            if given.skill not in trained_for(skill) or given.robot != robot:
                 raise CheckpointError(f"the policy given for {skill.name!r} is for "
                                       f"{given.skill!r} on robot {given.robot!r}, expected "
                                       f"{skill.name!r} on {robot!r}")
             policy = given
         else:
             path = self.checkpoints.get(skill.name) or find_checkpoint(skill, robot)
-            policy = load_checkpoint(path, expect_skill=skill.name, expect_robot=robot)
+            policy = load_checkpoint(path, expect_robot=robot)
+            if policy.skill not in trained_for(skill):
+                raise CheckpointError(f"{path}: checkpoint is for skill {policy.skill!r}, "
+                                      f"expected {' or '.join(sorted(trained_for(skill)))}")
         self._loaded[key] = policy
         return policy
 

@@ -6,7 +6,7 @@ import dataclasses
 
 from skillgraph.errors import UnknownNameError
 from skillgraph.sim.containers import Bin, Bottle, Cup, Mug
-from skillgraph.sim.hand import HumanHand
+from skillgraph.sim.hand import HandshakeHand, HumanHand
 from skillgraph.sim.objects import (
     BLUE,
     GREEN,
@@ -52,6 +52,7 @@ CATALOG: dict[str, SimObject] = {
             extents_m=(0.06, 0.06, 0.018),  # folded a few times: round fingertips need an edge to hold
         ),
         HumanHand(name="hand"),
+        HandshakeHand(name="handshake_hand"),  # zero-shot: the side grasp as a handshake
         Cup(name="cup", colour=TEAL),
         Bottle(name="bottle", colour=LIGHT_BLUE),
         WaterDrop(name="water", colour=WATER_BLUE),

@@ -52,8 +52,13 @@ class ExpertPolicy:
     gripper_height_offsets_m = (0.0, 0.004, -0.002)
     # IK solutions in collision before a candidate pose is given up: grasps have hundreds of
     # candidates, a place or a handover a few dozen spots, each worth a longer search
-    max_rejections = {"grasp": 6}
+    max_rejections = {"grasp": 6, "handshake": 6}
     max_rejections_default = 20
+    # handshake: a dexterous hand's grasp frame (on the axis of a held 66 mm can) goes this far
+    # past the offered hand's palm centre, so the palms meet (the can's radius less half the
+    # 22 mm hand); a gripper's jaws close across the palm this far toward the fingertips
+    handshake_inset_m = 0.022
+    handshake_gripper_ahead_m = 0.04
     max_checked = 40  # of those, checked by the motion (cheap checks first; path searches are budgeted)
 
     def __init__(self) -> None:
@@ -295,7 +300,7 @@ class ExpertPolicy:
         from skillgraph.sim.motion import _Checks, _with_posture
 
         checks = _Checks(world, skip=tuple(world.scene.names()))
-        preshape = skill.preshape if skill.motion == "grasp" else None
+        preshape = skill.preshape if skill.motion in _CLOSING_MOTIONS else None
 
         def accept(q: np.ndarray) -> bool:
             return not checks.config(_with_posture(world, q, params.arm, preshape)
@@ -323,7 +328,7 @@ class ExpertPolicy:
         nothing but the object it is for (the motion's own check is still the judge)."""
         from skillgraph.sim.motion import _Checks, _with_posture
 
-        grasp = skill.motion == "grasp"
+        grasp = skill.motion in _CLOSING_MOTIONS
         # a held object moves with the hand: its present pose is no obstacle to the key pose
         checks = _Checks(world, touch=(params.obj,)) if grasp else _Checks(world, skip=(params.obj,))
         preshape = skill.preshape if grasp else None
@@ -342,6 +347,33 @@ class ExpertPolicy:
         if motion == "grasp":
             return self.grasp_candidates(skill, params, world)
         return getattr(self, f"{motion}_candidates")(skill, params, world)
+
+    def handshake_candidates(self, skill, params, world):
+        """Side-grasp poses on an offered hand (``HandshakeHand``: +y out of its palm, +x along
+        the fingers): a dexterous hand palm to palm, approaching against the hand's palm normal,
+        thumb up; a gripper along the fingers, its jaws across the palm. Then 15 deg steps
+        either way about the vertical, a little higher or lower."""
+        pose = world.scene.pose(params.obj).matrix()
+        centre, fingers, normal = pose[:3, 3], pose[:3, 0], pose[:3, 1]
+        gripper = _has_gripper(world, params.arm)
+        ahead = -fingers if gripper else -normal
+        ahead = ahead[:2] / max(np.linalg.norm(ahead[:2]), 1e-9)
+        at = centre + (np.r_[fingers[:2], 0.0] * self.handshake_gripper_ahead_m if gripper
+                       else np.r_[ahead, 0.0] * self.handshake_inset_m)
+        sign = 1.0 if params.arm == "right" else -1.0
+        thumbs = [np.array([0.0, 0.0, -sign])]
+        if gripper:  # two jaws do not mind which way up
+            thumbs.append(-thumbs[0])
+        nominal = math.atan2(ahead[1], ahead[0])
+        for k in sorted(range(-4, 5), key=abs):
+            a = nominal + math.radians(15 * k)
+            z = np.array([math.cos(a), math.sin(a), 0.0])
+            # the frame stays on the line through the palm centre along the approach
+            pos = centre + z * float(np.dot(at - centre, np.r_[ahead, 0.0]))
+            for y in thumbs:
+                rot = np.column_stack([np.cross(y, z), y, z])
+                for dz in (0.0, 0.01, -0.01):
+                    yield None, _pose(rot, pos + [0.0, 0.0, dz])
 
     def deliver_candidates(self, skill, params, world):
         """The held object just above the human palm, hand kept as it holds the object."""
@@ -514,6 +546,10 @@ def _most_common(reasons: list[str], n: int) -> list[str]:
 
 #: a side grasp closes at least this far below the object's top (or half way up a shorter one)
 SIDE_GRASP_TOP_CLEARANCE_M = 0.025
+
+
+# motions that close the hand on the object they are for (the key pose pre-shaped, touching it)
+_CLOSING_MOTIONS = ("grasp", "handshake")
 
 
 def side_grasp_height(profile, arm: str, bottom_z: float, top_z: float) -> float:

@@ -1,4 +1,5 @@
-"""A human hand held out palm up for a handover: static, skin-coloured, made of capsules."""
+"""Human hands, static, skin-coloured, made of capsules: held out palm up for a handover, or
+upright for a handshake."""
 
 from __future__ import annotations
 
@@ -57,6 +58,9 @@ class HumanHand(SimObject):
     colour: RGBA = SKIN
     hover_m: ClassVar[float | None] = 0.15  # palm surface height above the table
     fixed: ClassVar[bool] = True
+    # where the scene puts it: the workspace's handover spot (else the robot's right half of the
+    # workspace, as a hand offered across the table)
+    at_handover: ClassVar[bool] = True
 
     @cached_property
     def _parts(self) -> list[Part]:
@@ -92,3 +96,33 @@ class HumanHand(SimObject):
     def _shapes(self, client: SimClient) -> Shapes:
         col = client.cached(("hand", self), lambda: compound_shape(client, self._parts))
         return self._mesh_shapes(client, self._mesh, (self.colour,), col)
+
+
+# The handshake frame from the handover one: turned -90 deg about the fingers (+x), so the palm's
+# normal (+z) becomes +y and the thumb (-y) points up.
+_UPRIGHT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+
+@dataclass(frozen=True, kw_only=True)
+class HandshakeHand(HumanHand):
+    """A right hand held out for a handshake: the same hand turned upright, thumb up, the palm
+    facing the person's left. Static.
+
+    Frame: origin at the palm centre, fingers along +x (toward the robot, as placed), +z up
+    (the thumb's side), +y out of the palm. The palm centre hovers 7 cm above the table, where
+    a side grasp closes on a can (the hand is offered low, across the table).
+    """
+
+    hover_m: ClassVar[float | None] = 0.07
+    at_handover: ClassVar[bool] = False
+
+    @cached_property
+    def _parts(self) -> list[Part]:
+        out = []
+        for part in super()._parts:
+            local = Pose(part.position, part.orientation).matrix()
+            turned = np.eye(4)
+            turned[:3, :3] = _UPRIGHT
+            pose = Pose.from_matrix(turned @ local)
+            out.append(part._replace(position=pose.position, orientation=pose.orientation))
+        return out

@@ -620,14 +620,19 @@ class GraspMotion(MotionBehaviour):
         else:
             yield from self.hand_to(arm, posture, 0.8)
         yield from self.wait(0.3)
+        yield from self._closed(arm, plan)
+        self.say("done")
+        return Status.SUCCESS
+
+    def _closed(self, arm: str, plan: dict[str, np.ndarray]):
+        """What the hand does once closed on the object: lift it and hold it for a second."""
+        w, p = self.world, self.params
         w.grasped_with[p.obj] = getattr(self.skill, "approach", "side")
         self.say(f"lifting the {p.obj}")
         yield from self.play("lift", [self.arm_dict(arm, plan["key"]), self.arm_dict(arm, plan["lift"])],
                              scale=0.5)
         self.say("holding")
         yield from self.wait(1.0)
-        self.say("done")
-        return Status.SUCCESS
 
     def _lift(self, arm: str, posture: str, key_ee: np.ndarray, q_key: np.ndarray, checks: _Checks):
         """(the lift configuration, hand closed; problems): the highest of ``lifts_m`` reachable.
@@ -648,6 +653,34 @@ class GraspMotion(MotionBehaviour):
             if not problems:
                 return q, []
         return None, problems
+
+
+class HandshakeMotion(GraspMotion):
+    """A side grasp of a static human hand: reach, close, hold for a second without lifting
+    (the contacts sampled throughout: ``SimWorld.shaken`` records a hold whose every sample
+    had the thumb and two fingers on the hand), open, and draw back to the pre-grasp pose."""
+
+    hold_s = 1.0
+    samples = 10
+
+    def _lift(self, arm, posture, key_ee, q_key, checks):
+        return _with_posture(self.world, q_key, arm, posture), []  # nothing is lifted
+
+    def _closed(self, arm: str, plan: dict[str, np.ndarray]):
+        from skillgraph.sim.predicates import clasping
+
+        w, p = self.world, self.params
+        self.say(f"holding the {p.obj}")
+        held = clasping(w, arm, p.obj)
+        for _ in range(self.samples):
+            yield from self.wait(self.hold_s / self.samples)
+            held = held and clasping(w, arm, p.obj)
+        if held:
+            w.shaken[p.obj] = arm
+        self.say("letting go")
+        yield from self.hand_to(arm, self.skill.preshape or "open", 0.5)
+        back = [self.arm_dict(arm, plan["key"]), self.arm_dict(arm, plan["pre"])]
+        yield from self.play("retreat", back, scale=0.5)
 
 
 def _raised(pose: np.ndarray, dz: float) -> np.ndarray:
@@ -914,6 +947,7 @@ def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 motions.register("grasp", GraspMotion, origin="skillgraph.sim.motion")
+motions.register("handshake", HandshakeMotion, origin="skillgraph.sim.motion")
 motions.register("deliver", DeliverMotion, origin="skillgraph.sim.motion")
 motions.register("pour", PourMotion, origin="skillgraph.sim.motion")
 motions.register("place", PlaceMotion, origin="skillgraph.sim.motion")

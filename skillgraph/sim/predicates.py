@@ -22,6 +22,7 @@ from skillgraph.predicates import (
     Poured,
     Predicate,
     Present,
+    Shaken,
     ShapeIs,
     State,
     Upright,
@@ -102,6 +103,8 @@ def read_state(world, th: Thresholds) -> State:
             near = world.client.getClosestPoints(sc.body(name), sc.body(human), th.delivered_m)
             if near:
                 facts.add(Delivered(name, human))
+    for hand, arm in getattr(world, "shaken", {}).items():
+        facts.add(Shaken(hand, arm))
     facts |= _approaches(world, th)
     facts |= _inside(world, held)
     for dst in world.water_targets():
@@ -110,6 +113,33 @@ def read_state(world, th: Thresholds) -> State:
             for src in sc.names("bottle"):
                 facts.add(Poured(src, dst))
     return State(facts)
+
+
+_DIGITS = ("thumb", "index", "middle", "ring", "little")
+
+
+def clasp_digits(world, arm: str, obj: str) -> set[str]:
+    """The digits of ``arm``'s hand touching ``obj`` now: thumb, index... for a dexterous hand
+    (from its contact links' names), each jaw link of a gripper; the palm does not count."""
+    hand = world.profile.hand_of(arm)
+    touching = world.robot.contacts_with(world.scene.body(obj), hand.contact_links or None)
+    digits = set()
+    for link in touching:
+        digit = next((d for d in _DIGITS if d in link), None)
+        if digit is None and "finger" in link:  # a gripper's jaw
+            digit = link
+        if digit is not None:
+            digits.add(digit)
+    return digits
+
+
+def clasping(world, arm: str, obj: str) -> bool:
+    """Whether ``arm``'s hand clasps ``obj``: the thumb and at least two fingers touch it (a
+    parallel gripper: both jaws), the issue's handshake criterion."""
+    digits = clasp_digits(world, arm, obj)
+    if world.profile.hand_of(arm).is_gripper:
+        return len(digits) >= 2
+    return "thumb" in digits and len(digits - {"thumb"}) >= 2
 
 
 def _inside(world, held: dict[str, str]) -> set[Predicate]:

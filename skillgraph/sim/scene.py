@@ -7,7 +7,8 @@ Layout rules (world frame, metres; robot base at the origin facing +x):
     * An object with ``beside`` sits ``gap_m`` from its anchor, on the given side as seen from the
       robot, turned so its thin side faces the anchor; it may lie outside the workspace.
     * The human hand hovers ``hover_m`` above the table at the workspace's ``handover_xy_m`` (or,
-      if the profile has none, just past the workspace's -y edge), fingers towards the robot.
+      if the profile has none, just past the workspace's -y edge), fingers towards the robot;
+      a hand offered for a handshake, anywhere in the robot's right half of the workspace.
     * Water drops are stacked in their container, then everything settles for ``settle_s``.
 
 All random draws come from ``numpy.random.default_rng(seed)`` in a fixed order, and PyBullet is
@@ -276,10 +277,14 @@ class _Layout:
 
     def _draw(self, entry: ObjectEntry, model: SimObject) -> tuple[float, float, float]:
         rng = self.rng
-        if model.hover_m is not None:  # the hand: at the handover spot, reaching to the robot
-            hx, hy = self.ws.handover_xy_m or (sum(self.ws.x_m) / 2, self.ws.y_m[0] - 0.06)
-            j = self.spec.handover_jitter_m
-            x, y = (hx + rng.uniform(-j, j), hy + rng.uniform(-j, j))
+        if model.hover_m is not None:  # a human hand, reaching to the robot
+            if getattr(model, "at_handover", True):  # at the handover spot
+                hx, hy = self.ws.handover_xy_m or (sum(self.ws.x_m) / 2, self.ws.y_m[0] - 0.06)
+                j = self.spec.handover_jitter_m
+                x, y = (hx + rng.uniform(-j, j), hy + rng.uniform(-j, j))
+            else:  # offered across the table, in the robot's right half of the workspace
+                x = rng.uniform(*self.ws.x_m)
+                y = rng.uniform(self.ws.y_m[0], sum(self.ws.y_m) / 2)
             yaw = math.atan2(-y, -x) + rng.uniform(-0.15, 0.15)
         else:
             x, y = rng.uniform(*self.ws.x_m), rng.uniform(*self.ws.y_m)

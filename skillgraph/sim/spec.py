@@ -244,6 +244,19 @@ SCENES: dict[str, SceneSpec] = {
         ],
         clearance_m=0.05,
     ),
+    # The handshake (RASNet-GMM issue, zero-shot): a human hand offered upright across the table,
+    # low, on the robot's right; the bar's drinks and tissue around it.
+    "handshake": SceneSpec(
+        name="handshake",
+        objects=[
+            ObjectEntry(item="handshake_hand", name="hand"),
+            "fanta",
+            "sprite",
+            "tissue",
+            ObjectEntry(item="box", p_include=0.5),
+        ],
+        clearance_m=0.05,
+    ),
     # "Put all the cans in the bin": the bin stands in the middle at the table's near edge, where
     # both arms reach it (each can goes in with the hand that took it, no pass) and where it is
     # not in the way of a hand coming for a can behind it.
@@ -261,7 +274,8 @@ SCENES: dict[str, SceneSpec] = {
 }
 """The named scenes: ``bar`` (drinks, tissue, squashed can, the human hand, 1-2 distractors),
 ``pour`` (an open bottle holding water drops, a cup), ``zero_shot`` (the bar with an upright
-Coke can and a spray bottle, never demonstrated) and ``bin`` (three cans, a bin in the
+Coke can and a spray bottle, never demonstrated), ``handshake`` (a hand offered upright
+across the table) and ``bin`` (three cans, a bin in the
 middle)."""
 
 

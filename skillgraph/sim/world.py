@@ -56,6 +56,9 @@ class SimWorld(World):
         # object -> the approach ("side"/"top") of the grasp that took it: how hard to carry it
         self.grasped_with: dict[str, str] = {}
         self.taken: dict[str, str] = {}  # object -> the recipient who took it away (delivered)
+        # human hand -> the arm whose hand held it through a handshake's hold (HandshakeMotion
+        # samples the contacts; Shaken is read from here after the hands let go)
+        self.shaken: dict[str, str] = {}
         self._model = None  # kinematics, built on first use
 
     # -- the World interface ----------------------------------------------------------------

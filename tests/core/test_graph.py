@@ -24,7 +24,7 @@ def test_order_is_topological_and_deterministic():
 @pytest.mark.parametrize(
     "build, node, message",
     [
-        (lambda g: g.add("fly", {"obj": "fanta"}), "n0", "unknown skill 'fly'; available: deliver, lift_up"),
+        (lambda g: g.add("fly", {"obj": "fanta"}), "n0", "unknown skill 'fly'; available: deliver, handshake"),
         (lambda g: g.add("side_grasp", {"obj": 3}), "n0", "side_grasp.obj: Input should be a valid string"),
         (lambda g: g.add("side_grasp", {"obj": "fanta", "arm": "third"}), "n0", "side_grasp.arm"),
         (lambda g: g.add("side_grasp", {"thing": "fanta"}), "n0", "side_grasp takes (obj: str, arm: left|right)"),

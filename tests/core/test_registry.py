@@ -28,7 +28,7 @@ def test_duplicate_name_raises():
 def test_miss_lists_the_valid_names():
     with pytest.raises(sg.UnknownNameError) as e:
         sg.skills.get("sidegrasp")
-    assert "unknown skill 'sidegrasp'; available: deliver, lift_up, place, pour, put_in, side_grasp, top_pinch" in str(e.value)
+    assert "unknown skill 'sidegrasp'; available: deliver, handshake, lift_up, place, pour, put_in, side_grasp, top_pinch" in str(e.value)
 
 
 def test_name_must_match_the_declaration():
