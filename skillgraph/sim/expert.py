@@ -56,9 +56,10 @@ class ExpertPolicy:
     max_rejections_default = 20
     # handshake: a dexterous hand's grasp frame (on the axis of a held 66 mm can) goes this far
     # past the offered hand's palm centre, so the palms meet (the can's radius less half the
-    # 22 mm hand); a gripper's jaws close across the palm this far toward the fingertips
+    # 22 mm hand); a gripper's jaws close across the fingers this far toward their tips (its
+    # palm, 4 cm behind the jaws' centre, stays clear of the fingertips)
     handshake_inset_m = 0.022
-    handshake_gripper_ahead_m = 0.04
+    handshake_gripper_ahead_m = (0.09, 0.075, 0.105)
     max_checked = 40  # of those, checked by the motion (cheap checks first; path searches are budgeted)
 
     def __init__(self) -> None:
@@ -357,23 +358,30 @@ class ExpertPolicy:
         centre, fingers, normal = pose[:3, 3], pose[:3, 0], pose[:3, 1]
         gripper = _has_gripper(world, params.arm)
         ahead = -fingers if gripper else -normal
-        ahead = ahead[:2] / max(np.linalg.norm(ahead[:2]), 1e-9)
-        at = centre + (np.r_[fingers[:2], 0.0] * self.handshake_gripper_ahead_m if gripper
-                       else np.r_[ahead, 0.0] * self.handshake_inset_m)
+        ahead = np.r_[ahead[:2] / max(np.linalg.norm(ahead[:2]), 1e-9), 0.0]
+        model = world.scene[params.obj].model
+        # where the grasp frame aims: the palms meeting, or the middle of the fingers (a
+        # gripper's jaws close together, mimicking each other: centred, both reach them)
+        if gripper:
+            aims = [pose[:3, :3] @ model.fingers_at(d) + centre for d in self.handshake_gripper_ahead_m]
+        else:
+            aims = [centre - normal * self.handshake_inset_m]
         sign = 1.0 if params.arm == "right" else -1.0
         thumbs = [np.array([0.0, 0.0, -sign])]
         if gripper:  # two jaws do not mind which way up
             thumbs.append(-thumbs[0])
         nominal = math.atan2(ahead[1], ahead[0])
-        for k in sorted(range(-4, 5), key=abs):
+        for k in sorted(range(-4, 5), key=abs):  # out to 60 deg either way (90: no more seeds)
             a = nominal + math.radians(15 * k)
             z = np.array([math.cos(a), math.sin(a), 0.0])
-            # the frame stays on the line through the palm centre along the approach
-            pos = centre + z * float(np.dot(at - centre, np.r_[ahead, 0.0]))
-            for y in thumbs:
-                rot = np.column_stack([np.cross(y, z), y, z])
-                for dz in (0.0, 0.01, -0.01):
-                    yield None, _pose(rot, pos + [0.0, 0.0, dz])
+            for aim in aims:
+                # a gripper turns about the vertical through the fingers, where its jaws close;
+                # a hand about the palm centre, its grasp frame kept the inset beyond it
+                pos = aim if gripper else centre + z * self.handshake_inset_m
+                for y in thumbs:
+                    rot = np.column_stack([np.cross(y, z), y, z])
+                    for dz in (0.0, 0.01, -0.01):
+                        yield None, _pose(rot, pos + [0.0, 0.0, dz])
 
     def deliver_candidates(self, skill, params, world):
         """The held object just above the human palm, hand kept as it holds the object."""

@@ -35,6 +35,10 @@ _FINGERS = [
 ]
 
 
+_KNUCKLES_X = 0.045  # the fingers' roots, from the palm centre (m)
+_CURL = 0.14  # the fingers rise ~8 deg out of the palm's plane (rad)
+
+
 def _capsule(radius: float, length: float, direction: np.ndarray, centre: np.ndarray) -> Part:
     pose = Pose.from_matrix(frame_along(np.asarray(direction, float), np.asarray(centre, float)))
     return Part(
@@ -68,9 +72,9 @@ class HumanHand(SimObject):
         parts = [Part(pybullet.GEOM_BOX, half_extents=(0.045, 0.031, 0.011))]  # the palm slab
         parts += [_capsule(0.011, 0.09, x_axis, (0.0, y, 0.0)) for y in (-0.031, 0.031)]  # rims
         parts += [_capsule(0.011, 0.062, y_axis, (x, 0.0, 0.0)) for x in (-0.045, 0.045)]
-        curl = np.array([math.cos(0.14), 0.0, math.sin(0.14)])  # fingers raised ~8 deg
+        curl = np.array([math.cos(_CURL), 0.0, math.sin(_CURL)])
         for y, length, radius in _FINGERS:
-            centre = np.array([0.045, y, 0.002]) + curl * (length / 2 + radius * 0.5)
+            centre = np.array([_KNUCKLES_X, y, 0.002]) + curl * (length / 2 + radius * 0.5)
             parts.append(_capsule(radius, length, curl, centre))
         thumb = np.array([math.cos(-0.9), math.sin(-0.9), 0.25])
         thumb /= np.linalg.norm(thumb)
@@ -78,6 +82,12 @@ class HumanHand(SimObject):
         parts.append(_capsule(0.021, 0.04, x_axis, (-0.07, 0.0, -0.002)))  # wrist
         parts.append(_capsule(0.026, 0.17, x_axis, (-0.175, 0.0, -0.004)))  # forearm
         return parts
+
+    def fingers_at(self, along_m: float) -> np.ndarray:
+        """The middle of the four fingers ``along_m`` from the palm centre toward their tips,
+        in this hand's frame (they rise from the knuckles, ``_CURL`` toward the palm's side)."""
+        rise = 0.002 + max(0.0, along_m - _KNUCKLES_X) * math.tan(_CURL)
+        return np.array([along_m, 0.0, rise])
 
     @cached_property
     def _mesh(self) -> Mesh:
@@ -115,6 +125,9 @@ class HandshakeHand(HumanHand):
 
     hover_m: ClassVar[float | None] = 0.07
     at_handover: ClassVar[bool] = False
+
+    def fingers_at(self, along_m: float) -> np.ndarray:
+        return _UPRIGHT @ super().fingers_at(along_m)
 
     @cached_property
     def _parts(self) -> list[Part]:

@@ -115,3 +115,24 @@ def test_humanoid_expert_shakes_the_hand():
 
     t = run_trial({c.name: c for c in CASES}["handshake/hand"], 1000)
     assert t.prereq_ok and t.ok, t.reason
+
+
+@pytest.mark.parametrize("along", [0.06, 0.09, 0.105])
+def test_fingers_at_lies_on_the_finger_axes(along):
+    """The gripper's jaws aim at ``fingers_at``: the fingers' mid-line, where each finger's axis
+    crosses that distance from the palm centre (turned with the hand for the handshake)."""
+    import pybullet
+
+    from skillgraph.sim.pose import quat_to_matrix
+
+    for name in ("hand", "handshake_hand"):
+        hand = CATALOG[name]
+        fingers = [p for p in hand._parts
+                   if p.shape == pybullet.GEOM_CAPSULE and np.array(p.position) @ [1, 0, 0] > 0.06]
+        assert len(fingers) == 4
+        crossings = []
+        for p in fingers:
+            axis = quat_to_matrix(p.orientation)[:, 2]
+            c = np.array(p.position)
+            crossings.append(c + axis * (along - c[0]) / axis[0])
+        assert hand.fingers_at(along) == pytest.approx(np.mean(crossings, axis=0), abs=1e-3)
