@@ -291,8 +291,11 @@ class ExpertPolicy:
         """The key pose this demonstrator would take with nothing else on the table.
 
         Its first candidate (for a side grasp the comfortable approach, ``side_poses``) that IK
-        reaches from the arm as it is (then from its ready pose) clear of the robot's own body
-        and the table, every object ignored; None if none of the first ``max_candidates`` is.
+        reaches clear of the robot's own body and the table, every object ignored: first
+        straight from the arm as it is, then from its ready pose, only then with IK's random
+        restarts; None if none of the first ``max_candidates`` is. (Candidate by candidate
+        with restarts, another IK branch won on 2 of 40 humanoid seeds: a label 2.5 rad off its
+        neighbours' in shoulder yaw and wrist roll.)
         A learned policy is trained on it (``skillgraph train --labels nominal``): the pose the
         demonstrator actually took also turns away from clutter (on the desktop, 16 of 41 side
         grasps by up to 105 deg), which is not a smooth function of the frame; the run-time
@@ -310,13 +313,13 @@ class ExpertPolicy:
         arm = world.profile.arms[params.arm]
         seeds = _ik_seeds(world, params.arm)
         rejections = self.max_rejections.get(skill.motion, self.max_rejections_default)
-        candidates = self._candidates(skill, params, world)
-        for frame, target in itertools.islice(candidates, self.max_candidates):
-            if not isinstance(target, Target):
-                target = Target.pose(target)
-            ik = self.ik(world, params.arm, frame)
-            for seed in seeds:
-                res = ik.solve(target, seed, accept=accept, max_rejections=rejections)
+        for seed, restarts in [(s, 0) for s in seeds] + [(s, rejections) for s in seeds]:
+            candidates = self._candidates(skill, params, world)
+            for frame, target in itertools.islice(candidates, self.max_candidates):
+                if not isinstance(target, Target):
+                    target = Target.pose(target)
+                ik = self.ik(world, params.arm, frame)
+                res = ik.solve(target, seed, accept=accept, max_rejections=restarts)
                 if res.converged:
                     q_arm = np.array([res.q[world.model.index(j)] for j in arm.joints])
                     return KeyPose(params.arm, q_arm, self.name, {"frame": frame,

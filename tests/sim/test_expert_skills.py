@@ -133,3 +133,26 @@ def test_the_nominal_grasp_is_the_first_candidate_whatever_is_in_the_way():
         assert np.abs(taken.q_arm - nominal.q_arm).max() > 0.1  # it did turn away
     finally:
         w.close()
+
+
+@pytest.mark.parametrize(("seed", "arm"), [(7, "right"), (16, "left")])
+def test_the_nominal_grasp_stays_on_the_hanging_arms_ik_branch(seed, arm):
+    """Straight from the arm as it is before any restart: on these seeds the first candidate's
+    restarts had landed on another branch (shoulder roll +0.4, wrist roll +1.2 rad, where the
+    other 38 of the 40 humanoid demonstrations have -0.2..-0.7 and -0.9..-1.3), a label no
+    regressor fits beside its neighbours."""
+    from types import SimpleNamespace
+
+    from skillgraph.registry import skills
+    from skillgraph.sim.world import SimWorld
+
+    w = SimWorld(load_robot("humanoid"), "bar", seed)
+    try:
+        params = SimpleNamespace(obj="fanta", arm=arm)
+        skill, expert = skills.get("side_grasp"), ExpertPolicy()
+        q = dict(zip(w.profile.arms[arm].joints, expert.nominal_key_pose(skill, params, w).q_arm,
+                     strict=True))
+        side = arm[0]
+        assert -0.8 < q[f"{side}_shoulder_roll"] < -0.1 and -1.5 < q[f"{side}_wrist_roll"] < -0.8
+    finally:
+        w.close()
