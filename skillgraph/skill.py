@@ -66,6 +66,9 @@ class Skill(ABC):
     closing: ClassVar[str] = "posture"
     # Name of the learned policy checkpoint for this skill, if it has one.
     checkpoint: ClassVar[str | None] = None
+    # The parameter naming the scene object a learned policy is shown (its target channel):
+    # what the key pose is set by (a grasp's object; a delivery's recipient).
+    target_param: ClassVar[str] = "obj"
     # How a world carries it out: a motion template name that worlds register handlers for.
     motion: ClassVar[str] = "symbolic"
 

@@ -15,6 +15,7 @@ class Deliver(Skill):
     Params = DeliverParams
     motion = "deliver"
     checkpoint = "deliver"
+    target_param = "to"  # the handover pose is set by where the hand is, not by the held object
 
     def preconditions(self, p: DeliverParams):
         return [Holding(p.arm, p.obj), Present(p.to)]

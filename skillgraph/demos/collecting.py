@@ -92,7 +92,8 @@ def record_episode(case: Case, seed: int, profile, skill: str) -> Recorded:
             info={k: v for k, v in take.nominal.info.items()
                   if isinstance(v, str | int | float | None)})
         ep = Episode(
-            skill=skill, robot=profile.name, seed=seed, object=case.obj, arm=kp.arm,
+            skill=skill, robot=profile.name, seed=seed, object=case.obj,
+            target=None if take.target == case.obj else take.target, arm=kp.arm,
             scene=case.scene, case=case.name, chain=list(case.chain), camera=take.camera,
             frame_size=(w, h),
             key_pose=KeyPoseRecord(arm=kp.arm, joint_names=take.arm_joints,

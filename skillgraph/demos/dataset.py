@@ -64,6 +64,9 @@ class Episode(_Strict):
     robot: str
     seed: int
     object: str
+    # the scene object the learned policy's target channel shows (the skill's target_param:
+    # a delivery's recipient); None in datasets collected before it was recorded: ``object``
+    target: str | None = None
     arm: str
     scene: str
     case: str  # the bench case it ran (skillgraph.bench.CASES)

@@ -28,6 +28,7 @@ class Take(NamedTuple):
     start_config: dict[str, float]  # every arm joint when the skill started (rad)
     joints: list[str]  # the trajectory's joints: the arm's, then its hand's
     t0: float  # simulated time when the skill started (s)
+    target: str  # the scene object the skill's target_param names (what a policy is shown)
 
 
 class RecordingPolicy:
@@ -73,8 +74,9 @@ class RecordingPolicy:
         hand = world.profile.hand_of(kp.arm).joints
         if nominal is not None and nominal.arm != kp.arm:
             nominal = None
+        target = getattr(params, getattr(skill, "target_param", "obj"), None) or params.obj
         self.take = Take(obs.rgb, obs.camera, kp, nominal, arm_joints, key, start,
-                         arm_joints + list(hand), t0)
+                         arm_joints + list(hand), t0, target)
         self._sample(world)  # the configuration the skill starts from
         return kp
 

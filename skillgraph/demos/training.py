@@ -122,8 +122,8 @@ def with_regions(d: Demos, kind: str, grounding=None) -> Demos:
     from skillgraph.policy.grounding import dataset_regions
     from skillgraph.policy.metadata import GroundingConfig
 
-    regions, missing = dataset_regions(d.dataset.frames, [e.object for e in d.episodes], kind,
-                                       grounding)
+    targets = [e.target or e.object for e in d.episodes]
+    regions, missing = dataset_regions(d.dataset.frames, targets, kind, grounding)
     planner = (grounding or GroundingConfig()).planner
     if len(missing) > MAX_UNGROUNDED_SHARE * len(d.episodes):
         i, why = next(iter(missing.items()))
@@ -133,7 +133,7 @@ def with_regions(d: Demos, kind: str, grounding=None) -> Demos:
             f"{d.seeds[i]}: {why})")
     for i, why in missing.items():
         warnings.warn(f"seed {d.seeds[i]} left out: the {planner} planner does not find the "
-                      f"{d.episodes[i].object} in its frame ({why})", stacklevel=2)
+                      f"{targets[i]} in its frame ({why})", stacklevel=2)
     d = d._replace(dataset=dataclasses.replace(d.dataset, regions=regions))
     return subset(d, [i for i in range(len(d.episodes)) if i not in missing])
 

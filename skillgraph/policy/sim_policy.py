@@ -165,17 +165,19 @@ class RASNetSimPolicy:
         return policy
 
     @staticmethod
-    def _target(policy, params, obs, world):
-        """Ground the skill's object in the frame, as in training: the target channel's region."""
+    def _target(policy, skill, params, obs, world):
+        """Ground the skill's target object (its ``target_param``: a grasp's object, a delivery's
+        recipient) in the frame, as in training: the target channel's region."""
         if not policy.needs_target:
             return None
         from skillgraph.planning import PlanningContext
         from skillgraph.policy.grounding import target_region
 
-        obj = getattr(params, "obj", None)
+        name = getattr(skill, "target_param", "obj")
+        obj = getattr(params, name, None)
         if obj is None:
             raise CheckpointError(f"the checkpoint of {policy.skill!r} needs the target object "
-                                  "(its input has a target channel), but the skill has no obj")
+                                  f"(its input has a target channel), but the skill has no {name}")
         c = policy.contract
         return target_region(obs.rgb, obj, c.target, c.grounding, observation=obs,
                              context=PlanningContext(robot=world.profile))
@@ -215,7 +217,7 @@ class RASNetSimPolicy:
                  if j not in joints}
         try:
             pred = policy.predict(obs.rgb, mode=self.gmm_mode, known=known, mirror=mirror,
-                                  target=self._target(policy, params, obs, world))
+                                  target=self._target(policy, skill, params, obs, world))
         except (OutOfDistributionError, GroundingError) as e:
             raise InfeasibleError(f"{what} (rasnet proposal)", [str(e)]) from None
         self.last = pred

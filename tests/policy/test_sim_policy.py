@@ -229,3 +229,24 @@ def test_every_shipped_checkpoint_loads_for_its_robot_and_covers_its_arms(folder
     for arm in profile.arms.values():
         assert policy.joints_for(list(arm.joints)) is not None
     assert policy.meta.dataset.seeds and (folder / "model.safetensors").stat().st_size < 8e6
+
+
+def test_the_target_channel_shows_the_skills_target_param(monkeypatch):
+    """A delivery's learned pose is set by where the recipient is: its target channel shows
+    the hand (``Deliver.target_param = "to"``), a grasp's the object it takes."""
+    import skillgraph.policy.grounding as grounding
+
+    class Needs:
+        needs_target = True
+        skill = "deliver"
+        contract = type("C", (), {"target": "box", "grounding": None})()
+
+    seen = []
+    monkeypatch.setattr(grounding, "target_region",
+                        lambda rgb, obj, *a, **k: seen.append(obj) or np.zeros((4, 4)))
+    world = FakeWorld()
+    deliver, grasp = skills.get("deliver"), skills.get("side_grasp")
+    RASNetSimPolicy._target(Needs(), deliver, deliver.params({"obj": "fanta", "to": "hand"}),
+                            world.obs, world)
+    RASNetSimPolicy._target(Needs(), grasp, grasp.params({"obj": "fanta"}), world.obs, world)
+    assert seen == ["hand", "fanta"]
