@@ -123,10 +123,13 @@ def mirror_demos(d: Demos, profile, canonical: str | None = None) -> tuple[Demos
     ds = d.dataset
     frames = ds.frames.copy()
     regions = None if ds.regions is None else ds.regions.copy()
+    # the loaded targets (every arm's joints, the moving arm's as ``d.labels`` says: executed
+    # or nominal), the moving arm's columns taken; from key_config the nominal labels were lost
+    column = {j: k for k, j in enumerate(d.joint_names)}
     targets = np.empty((len(ds), len(names)))
     for i, e in enumerate(d.episodes):
         own = names if e.arm == canonical else other_names
-        targets[i] = [e.key_config[j] for j in own]
+        targets[i] = [ds.targets[i][column[j]] for j in own]
         if e.arm != canonical:
             frames[i] = frames[i][:, ::-1]
             if regions is not None:

@@ -126,3 +126,22 @@ def test_a_refused_side_grasp_is_turned_about_the_predicted_object_axis():
     with pytest.raises(InfeasibleError, match="r_palm hits sprite"):   # search none
         RASNetSimPolicy({"side_grasp": p}, gmm_mode="none", search="none").key_pose(
             skills.get("side_grasp"), params("right"), world, RefuseFirst())
+
+
+@pytest.mark.parametrize("labels", ["nominal", "executed"])
+def test_mirrored_targets_keep_the_labels_asked_for(tmp_path, labels):
+    """Mirrored into one arm, the targets are still the nominal poses when those were asked
+    for (they were the executed ones: the humanoid's nominal-label training learned the
+    demonstrator's thumb-down turns, validation RMSE 0.70 rad)."""
+    from demos_fakes import POOL, FakeRunner
+
+    from skillgraph.demos import collect
+    from skillgraph.demos.loading import load_demos
+    from skillgraph.demos.mirroring import mirror_demos
+
+    collect("side_grasp", "humanoid", 6, out_dir=tmp_path, run_episode=FakeRunner(nominal_shift=0.2))
+    d = load_demos(tmp_path, labels=labels)
+    m, _ = mirror_demos(d, PROFILE)
+    shift = 0.2 if labels == "nominal" else 0.0
+    for i, seed in enumerate(d.seeds):
+        assert m.dataset.targets[i] == pytest.approx(POOL.targets[seed] + shift)
