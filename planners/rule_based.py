@@ -610,7 +610,7 @@ class RuleBasedPlanner(Planner):
 
     def _shake(self, g, seen, obs, context, trace, clock, percepts) -> str:
         """Plan a handshake: the offered hand, taken by the arm on its side (the other when
-        that one is full); return the hand's name."""
+        that one is full, or when it failed already); return the hand's name."""
         with clock.stage("ground"):
             hand = self._ground("hand", seen, context, trace)[0]
         percepts[hand.name] = Percept(hand.name, hand.box, hand.mask, "hand")
@@ -619,6 +619,14 @@ class RuleBasedPlanner(Planner):
         other = "left" if arm == "right" else "right"
         state = context.state
         if state and HandEmpty(arm) not in state and HandEmpty(other) in state:
+            arm = other
+        # re-planning after a failed handshake: the other arm, once
+        tried = {f.invocation.params.get("arm") for f in context.failed
+                 if f.invocation.skill == "handshake" and f.invocation.params.get("obj") == hand.name}
+        if arm in tried:
+            if other in tried:
+                raise PlanningError(f"the handshake failed with both arms; the {hand.name} may "
+                                    "not be offered for one (upright, thumb up)")
             arm = other
         side = "" if y is None else f" (y {y:+.2f} m)"
         trace.append(TraceStep(step="choose", data={"object": hand.name, "arm": arm},

@@ -136,3 +136,29 @@ def test_fingers_at_lies_on_the_finger_axes(along):
             c = np.array(p.position)
             crossings.append(c + axis * (along - c[0]) / axis[0])
         assert hand.fingers_at(along) == pytest.approx(np.mean(crossings, axis=0), abs=1e-3)
+
+
+def test_replanning_a_failed_handshake_tries_the_other_arm_then_gives_up():
+    from skillgraph.errors import PlanningError
+    from skillgraph.graph import Invocation
+    from skillgraph.planning import Failure, PlanningContext
+    from skillgraph.registry import load_robot, planners
+    from skillgraph.sim.world import SimWorld
+
+    profile = load_robot("humanoid")
+    w = SimWorld(profile, "handshake", 0)
+    try:
+        obs, planner = w.observe(), planners.get("rule_based")()
+
+        def failed(*arms):
+            return [Failure(node="n0", reason="refused",
+                            invocation=Invocation(skill="handshake", params={"obj": "hand", "arm": a}))
+                    for a in arms]
+
+        plan = planner.plan("Shake my hand", obs, PlanningContext(robot=profile, failed=failed("right")))
+        assert plan.graph.nodes()[0].params["arm"] == "left"
+        with pytest.raises(PlanningError, match="failed with both arms"):
+            planner.plan("Shake my hand", obs, PlanningContext(robot=profile,
+                                                                failed=failed("right", "left")))
+    finally:
+        w.close()
