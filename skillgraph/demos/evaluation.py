@@ -220,9 +220,8 @@ def evaluate(skill: str, robot: str = "humanoid", trials: int = 20,
         DatasetError: evaluation seeds overlap the training seeds.
 
     """
-    from skillgraph.errors import CheckpointError, SkillGraphError, UnknownNameError
-    from skillgraph.policy.checkpoint import load_checkpoint
-    from skillgraph.policy.sim_policy import RASNetSimPolicy, find_checkpoint, trained_for
+    from skillgraph.errors import SkillGraphError, UnknownNameError
+    from skillgraph.policy.sim_policy import RASNetSimPolicy, find_checkpoint, load_for
     from skillgraph.registry import load_robot, planners, skills
     from skillgraph.sim.expert import ExpertPolicy
 
@@ -242,10 +241,7 @@ def evaluate(skill: str, robot: str = "humanoid", trials: int = 20,
     route = ExpertPolicy()
     if policy == "rasnet":
         path = Path(checkpoint) if checkpoint is not None else find_checkpoint(sk, profile.name)
-        learned_policy = load_checkpoint(path, expect_robot=profile.name)
-        if learned_policy.skill not in trained_for(sk):
-            raise CheckpointError(f"{path}: checkpoint is for skill {learned_policy.skill!r}, "
-                                  f"expected {' or '.join(sorted(trained_for(sk)))}")
+        learned_policy = load_for(sk, path, profile.name)
         check_seeds(seeds, learned_policy.meta, path)
         learned = RASNetSimPolicy({skill: learned_policy}, gmm_mode=gmm, search=search)
         route = _Route(skill, learned, ExpertPolicy())

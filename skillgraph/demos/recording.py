@@ -74,7 +74,7 @@ class RecordingPolicy:
         hand = world.profile.hand_of(kp.arm).joints
         if nominal is not None and nominal.arm != kp.arm:
             nominal = None
-        target = getattr(params, getattr(skill, "target_param", "obj"), None) or params.obj
+        target = getattr(params, skill.target_param)
         self.take = Take(obs.rgb, obs.camera, kp, nominal, arm_joints, key, start,
                          arm_joints + list(hand), t0, target)
         self._sample(world)  # the configuration the skill starts from

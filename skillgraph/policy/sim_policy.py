@@ -51,6 +51,23 @@ def trained_for(skill) -> set[str]:
     return {skill.name, checkpoint_name(skill)}
 
 
+def load_for(skill, path: Path, robot: str):
+    """Load the checkpoint at ``path`` for ``skill`` on ``robot``.
+
+    Raises:
+        CheckpointError: unreadable, for another robot, or trained for a skill ``skill`` does
+            not run (:func:`trained_for`).
+
+    """
+    from skillgraph.policy.checkpoint import load_checkpoint
+
+    policy = load_checkpoint(path, expect_robot=robot)
+    if policy.skill not in trained_for(skill):
+        raise CheckpointError(f"{path}: checkpoint is for skill {policy.skill!r}, "
+                              f"expected {' or '.join(sorted(trained_for(skill)))}")
+    return policy
+
+
 def checkpoint_roots(skill) -> list[Path]:
     """Folders searched for ``skill``'s checkpoint, in order."""
     roots = [Path(p).resolve() for p in os.environ.get(ENV_ROOTS, "").split(os.pathsep) if p]
@@ -143,8 +160,6 @@ class RASNetSimPolicy:
             CheckpointError: none found, or one for another skill or robot.
 
         """
-        from skillgraph.policy.checkpoint import load_checkpoint
-
         key = (skill.name, robot)
         if key in self._loaded:
             return self._loaded[key]
@@ -157,10 +172,7 @@ class RASNetSimPolicy:
             policy = given
         else:
             path = self.checkpoints.get(skill.name) or find_checkpoint(skill, robot)
-            policy = load_checkpoint(path, expect_robot=robot)
-            if policy.skill not in trained_for(skill):
-                raise CheckpointError(f"{path}: checkpoint is for skill {policy.skill!r}, "
-                                      f"expected {' or '.join(sorted(trained_for(skill)))}")
+            policy = load_for(skill, path, robot)
         self._loaded[key] = policy
         return policy
 
@@ -173,7 +185,7 @@ class RASNetSimPolicy:
         from skillgraph.planning import PlanningContext
         from skillgraph.policy.grounding import target_region
 
-        name = getattr(skill, "target_param", "obj")
+        name = skill.target_param
         obj = getattr(params, name, None)
         if obj is None:
             raise CheckpointError(f"the checkpoint of {policy.skill!r} needs the target object "

@@ -355,7 +355,7 @@ class ExpertPolicy:
     def handshake_candidates(self, skill, params, world):
         """Side-grasp poses on an offered hand (``HandshakeHand``: +y out of its palm, +x along
         the fingers): a dexterous hand palm to palm, approaching against the hand's palm normal,
-        thumb up; a gripper along the fingers, its jaws across the palm. Then 15 deg steps
+        thumb up; a gripper along the fingers, its jaws across them. Then 15 deg steps
         either way about the vertical, a little higher or lower."""
         pose = world.scene.pose(params.obj).matrix()
         centre, fingers, normal = pose[:3, 3], pose[:3, 0], pose[:3, 1]
@@ -363,12 +363,10 @@ class ExpertPolicy:
         ahead = -fingers if gripper else -normal
         ahead = np.r_[ahead[:2] / max(np.linalg.norm(ahead[:2]), 1e-9), 0.0]
         model = world.scene[params.obj].model
-        # where the grasp frame aims: the palms meeting, or the middle of the fingers (a
-        # gripper's jaws close together, mimicking each other: centred, both reach them)
-        if gripper:
-            aims = [pose[:3, :3] @ model.fingers_at(d) + centre for d in self.handshake_gripper_ahead_m]
-        else:
-            aims = [centre - normal * self.handshake_inset_m]
+        # a gripper's jaws aim at the middle of the fingers (they close together, mimicking
+        # each other: centred, both reach them), turning about the vertical through it
+        fingers_mid = [pose[:3, :3] @ model.fingers_at(d) + centre
+                       for d in self.handshake_gripper_ahead_m]
         sign = 1.0 if params.arm == "right" else -1.0
         thumbs = [np.array([0.0, 0.0, -sign])]
         if gripper:  # two jaws do not mind which way up
@@ -377,10 +375,8 @@ class ExpertPolicy:
         for k in sorted(range(-4, 5), key=abs):  # out to 60 deg either way (90: no more seeds)
             a = nominal + math.radians(15 * k)
             z = np.array([math.cos(a), math.sin(a), 0.0])
-            for aim in aims:
-                # a gripper turns about the vertical through the fingers, where its jaws close;
-                # a hand about the palm centre, its grasp frame kept the inset beyond it
-                pos = aim if gripper else centre + z * self.handshake_inset_m
+            # a hand turns about the palm centre, its grasp frame kept the inset beyond it
+            for pos in fingers_mid if gripper else [centre + z * self.handshake_inset_m]:
                 for y in thumbs:
                     rot = np.column_stack([np.cross(y, z), y, z])
                     for dz in (0.0, 0.01, -0.01):
