@@ -88,6 +88,11 @@ class SimClient:
                 pybullet.COV_ENABLE_SHADOWS, 0, physicsClientId=self.id
             )
 
+    @property
+    def solver_iterations(self) -> int:
+        """Contact-solver iterations per physics step."""
+        return self._iterations
+
     # -- time --------------------------------------------------------------------------------
 
     @property

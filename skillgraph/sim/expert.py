@@ -481,28 +481,26 @@ class ExpertPolicy:
                     yield None, Target.axis_aligned(goal + offset, axis_local, axis_world)
 
     def pour_candidates(self, skill, params, world):
-        """Where to hold the bottle upright so that, once the motion has tilted it about the
-        fingers' axis (a turn about the grasp point), its mouth is a few cm above the cup's
-        centre: the cup straight ahead of the palm or behind the hand (the wrist rolls further
-        one way), the hand turned about the cup by up to 45 deg either way."""
-        from skillgraph.sim.motion import PourMotion
+        """Where to hold the bottle upright so that the motion's tilt about the grasp
+        (:func:`~skillgraph.sim.motion.pour_targets`, to its pivot angle) brings the mouth a
+        few cm above the cup's centre, from where it pours: the hand back from the cup the way
+        it came, or round the cup by up to 80 deg either way; the turn about the bottle's axis
+        is left to the IK (holding the hand as it was, turned about the vertical, and tipping
+        the bottle about the fingers' axis, the six-joint arm ran out of wrist more often)."""
+        from skillgraph.sim.motion import PourMotion, mouth_in_hand, tilted_axis
 
         ee = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].ee_frame)
+        mouth = mouth_in_hand(world, params.arm, params.obj)
+        length = float(np.linalg.norm(mouth))
         cup = np.array(world.scene.pose(params.into).position)
-        cup_top = world.scene.box_corners(params.into)[:, 2].max()
-        mouth = world.scene.box_corners(params.obj)[:, 2].max() - ee[2, 3]  # above the grasp
-        tilt = PourMotion.tilt_rad
-        z0 = np.r_[ee[:2, 2], 0.0]
-        z0 /= np.linalg.norm(z0)
-        for turn in sorted(range(-3, 4), key=abs):
-            r = _rotation_z(math.radians(15 * turn))
-            z = r @ z0
-            for ahead in (1.0, -1.0):
-                for above in (0.03, 0.05):
-                    for reach in (1.0, 0.85, 1.15):
-                        xy = cup[:2] - ahead * z[:2] * mouth * math.sin(tilt) * reach
-                        height = cup_top + above - mouth * math.cos(tilt)
-                        yield None, _pose(r @ ee[:3, :3], np.r_[xy, height])
+        over = np.r_[cup[:2], world.scene.box_corners(params.into)[:, 2].max()]
+        toward = np.r_[cup[:2] - ee[:2, 3], 0.0]
+        toward /= max(float(np.linalg.norm(toward)), 1e-9)
+        for above in (0.04, 0.06, 0.08, 0.10):
+            for turn in sorted(range(-4, 5), key=abs):
+                u = _rotation_z(math.radians(20 * turn)) @ toward
+                grasp = over + [0.0, 0.0, above] - length * tilted_axis(u, PourMotion.pivot_rad)
+                yield None, Target.axis_aligned(grasp, mouth / length, np.array([0.0, 0.0, 1.0]))
 
 
 def _footprint_test(world, obj: str, gap_m: float = 0.01):
@@ -553,6 +551,10 @@ def _most_common(reasons: list[str], n: int) -> list[str]:
 
 #: a side grasp closes at least this far below the object's top (or half way up a shorter one)
 SIDE_GRASP_TOP_CLEARANCE_M = 0.025
+#: ... and at least this share of the way up (a can: the profile's height decides). Held at a
+#: can's 6.1 cm, the humanoid's palm edge pressed on the 22 cm bottle's base rim, and the
+#: squeeze between it and the thumb shook the water out through the bottle's wall.
+SIDE_GRASP_MIN_FRACTION = 0.4
 
 
 # motions that close the hand on the object they are for (the key pose pre-shaped, touching it)
@@ -561,13 +563,15 @@ _CLOSING_MOTIONS = ("grasp", "handshake")
 
 def side_grasp_height(profile, arm: str, bottom_z: float, top_z: float) -> float:
     """World height of a side grasp's frame on an object spanning ``bottom_z .. top_z``: the
-    profile's side-grasp height above the object's bottom, but no higher than
+    profile's side-grasp height above the object's bottom, or :data:`SIDE_GRASP_MIN_FRACTION`
+    of the way up a tall object if that is higher, but no higher than
     :data:`SIDE_GRASP_TOP_CLEARANCE_M` below its top, or than half way up an object under
     twice that tall. (The cap was half way up anything under twice the declared height, so
     the grippers' declared 8 cm, above a 12.2 cm can's centre of mass, became 6.1 cm.)"""
     spec = profile.arms[arm].grasp("side_grasp", "side")
     h = top_z - bottom_z
-    return bottom_z + min(spec.height_m, max(0.5 * h, h - SIDE_GRASP_TOP_CLEARANCE_M))
+    want = max(spec.height_m, SIDE_GRASP_MIN_FRACTION * h)
+    return bottom_z + min(want, max(0.5 * h, h - SIDE_GRASP_TOP_CLEARANCE_M))
 
 
 def _holds(world, obj: str, ee: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float]]:

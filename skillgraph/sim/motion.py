@@ -271,13 +271,15 @@ class _Checks:
 
 class _HeldChecks(_Checks):
     """:class:`_Checks` that also keep the held object, carried rigidly by the hand, off the
-    human hand (its box at each sampled configuration against the hand's parts). The checks
-    model the arm alone: on the desktop a can carried to the palm swept through the hovering
-    fingers, tilted 40 deg in the jaws and fell off the palm."""
+    human hand (its box at each sampled configuration against the hand's parts), or with
+    ``everything`` off the table and every object too. The checks model the arm alone: on the
+    desktop a can carried to the palm swept through the hovering fingers, tilted 40 deg in the
+    jaws and fell off the palm; the humanoid's bottle, carried to its pouring pose, knocked
+    the cup over."""
 
     step_rad = 0.02  # path sampling, as check_path's
 
-    def __init__(self, world, arm: str, obj: str, **kw):
+    def __init__(self, world, arm: str, obj: str, everything: bool = False, **kw):
         import coal
 
         super().__init__(world, **kw)
@@ -289,11 +291,13 @@ class _HeldChecks(_Checks):
         self._in_hand = np.linalg.inv(hand) @ world.scene.pose(obj).matrix() @ centre
         self._box = coal.Box(*(hi - lo))
         humans = set(world.scene.names("hand"))
-        self._humans = []
+        self._against = []
         for o in scene_obstacles(world, skip=(obj,)):
-            if o.name.split(":")[0] in humans:  # a compound's parts are named "hand:<i>"
+            name = o.name.split(":")[0]  # a compound's parts are named "hand:<i>"
+            if everything or name in humans:
                 at = o.placement()
-                self._humans.append((o.geometry(), coal.Transform3s(at.rotation, at.translation)))
+                place = coal.Transform3s(at.rotation, at.translation)
+                self._against.append((o.geometry(), place, name))
 
     def path(self, qs: list[np.ndarray], touching: bool = False,
              from_contact: bool = False, margin: bool = False) -> list[str]:
@@ -310,9 +314,9 @@ class _HeldChecks(_Checks):
         for k, q in enumerate(samples):
             t = self.model.frame_pose(q, self._ee) @ self._in_hand
             tf = coal.Transform3s(t[:3, :3], t[:3, 3])
-            for geom, place in self._humans:
+            for geom, place, name in self._against:
                 if coal.collide(self._box, tf, geom, place, req, coal.CollisionResult()):
-                    return [f"the held object hits the human hand (sample {k} of {len(samples)})"]
+                    return [f"the held object hits the {name} (sample {k} of {len(samples)})"]
         return []
 
 
@@ -885,60 +889,120 @@ def _held_obstacle(world, obj: str, ee: str, q_now: np.ndarray, q_then: np.ndarr
 
 
 class PourMotion(MotionBehaviour):
-    """Bring the held bottle beside the cup, tilt it until it pours, hold, level it again."""
+    """Bring the held bottle beside the cup, tilt it until it pours, hold, level it again.
 
+    The bottle's axis turns toward the cup in two parts (:func:`pour_targets`): about the
+    grasp to :attr:`pivot_rad`, which brings the mouth over the cup before any water can
+    leave (the first drop reached the neck at 63 deg), then about the mouth, which stays
+    where it is while the bottle goes on to :attr:`tilt_rad`. Turned about the grasp all the
+    way, the mouth was 13 cm up and 4 cm past the cup's centre near 90 deg, where most of the
+    water left: 5 of 12 humanoid trials spilled. The hand may turn freely about the bottle's
+    axis (the bottle is round), which a six-joint arm needs to follow the tilt. Levelling
+    goes back the same way.
+    """
+
+    pivot_rad = math.radians(70.0)
     tilt_rad = math.radians(130.0)
-    tilt_speed = 0.25  # fraction of the profile's joint limits
+    waypoint_rad = math.radians(10.0)  # the tilt's trajectory waypoints (IK steps are finer)
+    tilt_speed = 0.25  # fractions of the profile's joint limits
+    carry_speed = 0.3
 
     def run(self):
         w, p = self.world, self.params
         arm = p.arm
-        checks = _Checks(w, touch=(p.obj,), skip=(p.obj,))
+        # the carried bottle kept off the cup, the table and the rest as well as the arm
+        checks = _HeldChecks(w, arm, p.obj, everything=True, touch=(p.obj,), skip=(p.obj,))
         plan: dict[str, list] = {}
         start = w.q_full()
         ee = w.profile.arms[arm].ee_frame
+        mouth = mouth_in_hand(w, arm, p.obj)
+        cup = np.array(w.scene.pose(p.into).position)
+        lifts = _raised_configs(w, arm, start)
 
         def check(arm_, frame, target, q_key):
-            key_ee = w.model.frame_pose(q_key, ee)
-            cup = np.array(w.scene.pose(p.into).position)
-            # Tilt about the fingers' axis (the forearm's roll: the wrist turns furthest that
-            # way), the way that tips the bottle's top toward the cup.
-            axis = key_ee[:3, 0] / np.linalg.norm(key_ee[:3, 0])
-            up = key_ee[:3, 1] * np.sign(key_ee[2, 1])
-            to_cup = np.r_[cup[:2] - key_ee[:2, 3], 0.0]
-            sign = 1.0 if (_rotation(axis, 0.5) @ up) @ to_cup > (_rotation(axis, -0.5) @ up) @ to_cup else -1.0
-            tilts, seed = [], q_key
-            for frac in (0.35, 0.7, 1.0):
-                r = _rotation(axis, sign * self.tilt_rad * frac)
-                pose = key_ee.copy()
-                pose[:3, :3] = r @ key_ee[:3, :3]
-                q = _ik(w.policy, w, arm, pose, seed)
-                if q is None:
-                    return [f"tilt of {math.degrees(self.tilt_rad * frac):.0f} deg unreachable"]
-                tilts.append(q)
-                seed = q
-            problems = checks.path([start, q_key])
+            key = w.model.frame_pose(q_key, ee)[:3, 3]
+            toward = np.r_[cup[:2] - key[:2], 0.0]
+            if np.linalg.norm(toward) < 1e-6:
+                return ["the hand is over the cup"]
+            tilts, seed, every = [], q_key, max(1, round(self.waypoint_rad / _POUR_IK_STEP_RAD))
+            toward /= np.linalg.norm(toward)
+            steps = pour_targets(key, mouth, toward, self.pivot_rad, self.tilt_rad)
+            for k, (angle, target_) in enumerate(steps, start=1):
+                seed = _continue(w, arm, [target_], seed)
+                if seed is None:
+                    return [f"tilt of {math.degrees(angle):.0f} deg unreachable"]
+                if k % every == 0 or k == len(steps):
+                    tilts.append(seed)
+            problems = checks.path([q_key, *tilts])
+            if problems:
+                return [f"{problems[0]} while tilting"]
+            via = lifts + _raised_configs(w, arm, q_key, (0.06, 0.12))
+            route, problems = _route(w, arm, start, q_key, checks, via_goal=via, from_contact=True)
             if problems:
                 return problems
-            plan.update(key=[q_key], tilts=tilts)
+            plan.update(route=route, tilts=tilts)
             return []
 
         self.say("finding the pouring pose")
         w.policy.key_pose(self.skill, p, w, check)
-        key = plan["key"][0]
+        route, tilts = plan["route"], plan["tilts"]
+        key = route[-1]
         self.say(f"bringing the {p.obj} to the {p.into}")
-        yield from self.play("approach", [self.arm_dict(arm, start), self.arm_dict(arm, key)])
+        # an open bottle: stopping hard from full speed threw 18 of 30 drops out of its neck
+        yield from self.play("approach", [self.arm_dict(arm, q) for q in route],
+                             scale=self.carry_speed)
         self.say("tilting")
         # slowly: a fast turn flings the drops out of the bottle before its mouth is over the cup
-        yield from self.play("tilt", [self.arm_dict(arm, key)] + [self.arm_dict(arm, q) for q in plan["tilts"]],
+        yield from self.play("tilt", [self.arm_dict(arm, q) for q in [key, *tilts]],
                              scale=self.tilt_speed)
         yield from self.wait(2.0)
         self.say("levelling")
-        yield from self.play("level", [self.arm_dict(arm, plan["tilts"][-1]), self.arm_dict(arm, key)],
+        yield from self.play("level", [self.arm_dict(arm, q) for q in [*tilts[::-1], key]],
                              scale=0.5)
         yield from self.wait(0.5)
         self.say("done")
         return Status.SUCCESS
+
+
+_POUR_IK_STEP_RAD = math.radians(5.0)  # the bottle's axis turns this far per IK solve
+
+
+def mouth_in_hand(world, arm: str, obj: str) -> np.ndarray:
+    """The centre of the held container's opening (the top of its frame's +z, where
+    containers open), in the hand's frame."""
+    hand = world.model.frame_pose(world.q_full(), world.profile.arms[arm].ee_frame)
+    top = world.scene[obj].model.bounds_m[1][2]
+    mouth = world.scene.pose(obj).matrix() @ np.r_[0.0, 0.0, top, 1.0]
+    return (np.linalg.inv(hand) @ mouth)[:3]
+
+
+def tilted_axis(toward: np.ndarray, angle: float) -> np.ndarray:
+    """The bottle's axis (base to mouth) tilted ``angle`` from the vertical toward the
+    horizontal unit vector ``toward``."""
+    return np.array([0.0, 0.0, math.cos(angle)]) + math.sin(angle) * toward
+
+
+def pour_targets(key: np.ndarray, mouth: np.ndarray, toward: np.ndarray, pivot: float,
+                 tilt: float, step: float = _POUR_IK_STEP_RAD):
+    """(tilt angle, IK target) steps of a pour by a hand at ``key`` (position) holding a
+    bottle whose mouth is at ``mouth`` in the hand frame (the grasp on the bottle's axis, as
+    the grasps take it): the axis tipped toward ``toward`` about the grasp to ``pivot``, then
+    about the mouth to ``tilt``, in steps of at most ``step``. Each target aligns the hand's
+    mouth direction with the tilted axis and leaves the turn about it free."""
+    from skillgraph.kinematics.ik import Target
+
+    length = float(np.linalg.norm(mouth))
+    axis = mouth / length
+    at = key + length * tilted_axis(toward, pivot)  # where the mouth pours from
+    out = []
+    n_a, n_b = max(1, math.ceil(pivot / step)), max(1, math.ceil((tilt - pivot) / step))
+    angles = [pivot * k / n_a for k in range(1, n_a + 1)]
+    angles += [pivot + (tilt - pivot) * k / n_b for k in range(1, n_b + 1)]
+    for angle in angles:
+        d = tilted_axis(toward, angle)
+        grasp = key if angle <= pivot else at - length * d
+        out.append((angle, Target.axis_aligned(grasp, axis, d)))
+    return out
 
 
 def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:

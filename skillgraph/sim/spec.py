@@ -80,6 +80,11 @@ class WaterSpec(_Strict):
     inside: str  # scene name of a cup or bottle
     count: int = Field(default=30, ge=1, le=400)
     radius_m: float = Field(default=0.006, ge=0.003, le=0.02)
+    # contact-solver iterations per step for a world with water (the default world runs 50):
+    # drops in a bottle squeezed by a hand are a stiff contact stack, and at 50 the solver's
+    # leftover penetration pushed drops out through the 2.5 mm wall (humanoid pour, bench
+    # seeds 1000-1014: 5/12 poured at 50, 8/12 at 120 and at 200)
+    solver_iterations: int = Field(default=120, ge=1, le=1000)
 
 
 class TableSpec(_Strict):

@@ -22,7 +22,7 @@ from skillgraph.sim.camera import Camera, mounted_pose
 from skillgraph.sim.client import SimClient
 from skillgraph.sim.predicates import Thresholds, read_state
 from skillgraph.sim.robot_body import RobotBody
-from skillgraph.sim.scene import Scene, SceneSpec, build_scene
+from skillgraph.sim.scene import Scene, SceneSpec, build_scene, scene_spec
 
 
 class SimWorld(World):
@@ -48,9 +48,11 @@ class SimWorld(World):
         self.camera_name = camera or next(iter(profile.cameras))
         if self.camera_name not in profile.cameras:
             raise UnknownNameError("camera", self.camera_name, profile.cameras)
-        self.client = SimClient(gui=gui)
+        spec = scene_spec(scene) if isinstance(scene, str) else scene
+        iterations = spec.water.solver_iterations if spec.water is not None else 50
+        self.client = SimClient(gui=gui, solver_iterations=iterations)
         self.robot = RobotBody(self.client, profile)
-        self.scene: Scene = build_scene(self.client, scene, profile.workspace, seed)
+        self.scene: Scene = build_scene(self.client, spec, profile.workspace, seed)
         self.on_frame, self.record_every = on_frame, record_every
         self.control_steps = 0
         # object -> the approach ("side"/"top") of the grasp that took it: how hard to carry it
