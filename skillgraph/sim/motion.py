@@ -906,6 +906,7 @@ class PourMotion(MotionBehaviour):
     waypoint_rad = math.radians(10.0)  # the tilt's trajectory waypoints (IK steps are finer)
     tilt_speed = 0.25  # fractions of the profile's joint limits
     carry_speed = 0.3
+    max_carry_tilt_deg = 30.0  # on the way to the pouring pose
 
     def run(self):
         w, p = self.world, self.params
@@ -940,6 +941,9 @@ class PourMotion(MotionBehaviour):
             route, problems = _route(w, arm, start, q_key, checks, via_goal=via, from_contact=True)
             if problems:
                 return problems
+            tipped = _carry_tilt_deg(w, arm, route)
+            if tipped > self.max_carry_tilt_deg:  # an open bottle: a roadmap route emptied one
+                return [f"the carry tips the {p.obj} {tipped:.0f} deg on the way"]
             plan.update(route=route, tilts=tilts)
             return []
 
