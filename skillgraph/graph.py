@@ -178,9 +178,14 @@ class SkillGraph:
                 why.append(f"{skill.describe(p)}: precondition {missing[0]} does not hold")
             if chosen is None:
                 alts = f" (nor for its alternatives: {'; '.join(why[1:])})" if len(why) > 1 else ""
+                # the facts about what the skill names (its objects and arm): a scene with
+                # water lists 30 drops three facts each, which buried the one that mattered
+                named = {str(v) for _, p in bound for v in p.model_dump().values()}
+                about = [str(f) for f in state if named & set(f.args)]
                 raise GraphValidationError(
                     node_id,
-                    f"{why[0]} before it runs{alts} (state: {', '.join(map(str, state)) or 'empty'})",
+                    f"{why[0]} before it runs{alts} (state of {', '.join(sorted(named))}: "
+                    f"{', '.join(about) or 'nothing'})",
                 )
             eff = chosen[0].effects(chosen[1])
             state = state.apply(eff.add, eff.delete)

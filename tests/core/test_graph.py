@@ -89,6 +89,19 @@ def test_second_delivery_needs_the_hand_back(fanta_state):
         g.validate(state)
 
 
+def test_a_refusal_lists_the_state_of_what_the_skill_names_only(fanta_state):
+    """A pour scene holds 30 water drops, three facts each; the message keeps to the skill's
+    objects and arm."""
+    state = fanta_state.apply([sg.Present(f"water_{i:03d}") for i in range(30)], [])
+    g = sg.SkillGraph()
+    g.add("deliver", {"obj": "fanta", "arm": "right"})
+    with pytest.raises(sg.GraphValidationError) as err:
+        g.validate(state)
+    msg = str(err.value)
+    assert "Holding(right, fanta)" in msg and "OnTable(fanta)" in msg
+    assert "water_" not in msg
+
+
 def test_json_round_trip(fanta_graph):
     text = fanta_graph.to_json()
     back = sg.SkillGraph.from_json(text)
