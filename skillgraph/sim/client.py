@@ -24,6 +24,7 @@ import pybullet
 from skillgraph.errors import BackendError
 
 DEFAULT_TIME_STEP_S = 1.0 / 240.0
+DEFAULT_SOLVER_ITERATIONS = 50
 GRAVITY_M_S2 = (0.0, 0.0, -9.81)
 
 
@@ -49,7 +50,7 @@ class SimClient:
         gui: bool = False,
         time_step_s: float = DEFAULT_TIME_STEP_S,
         gravity_m_s2: tuple[float, float, float] = GRAVITY_M_S2,
-        solver_iterations: int = 50,
+        solver_iterations: int = DEFAULT_SOLVER_ITERATIONS,
     ):
         if not 0.0 < time_step_s <= 0.05:
             raise ValueError(f"time_step_s must be in (0, 0.05] s, got {time_step_s}")

@@ -504,29 +504,6 @@ def _upright_target(position: np.ndarray, key_ee: np.ndarray):
     return Target.axis_aligned(position, local, key_ee[:3, k])
 
 
-def _ik(policy, world, arm: str, pose: np.ndarray, seed: np.ndarray, step_rad: float = 0.08):
-    """Continuation IK to a full pose, turning the hand in steps of at most ``step_rad`` along
-    the shortest rotation (the plain continuation keeps the goal's orientation from the first
-    step, which a large turn, e.g. a pour's tilt, does not survive)."""
-    from scipy.spatial.transform import Rotation, Slerp
-
-    ee = world.profile.arms[arm].ee_frame
-    start = world.model.frame_pose(seed, ee)
-    rots = Rotation.from_matrix(np.stack([start[:3, :3], pose[:3, :3]]))
-    angle = float((rots[0].inv() * rots[1]).magnitude())
-    n = max(1, math.ceil(angle / step_rad))
-    slerp = Slerp([0.0, 1.0], rots)
-    q = seed
-    for k in range(1, n + 1):
-        t = np.eye(4)
-        t[:3, :3] = slerp(k / n).as_matrix()
-        t[:3, 3] = start[:3, 3] + (pose[:3, 3] - start[:3, 3]) * k / n
-        q = _continue(world, arm, [_pose_target(t)], q)
-        if q is None:
-            return None
-    return q
-
-
 class GraspMotion(MotionBehaviour):
     """Reach a pre-grasp pose 4.5-8 cm back along the palm normal, open the hand to the skill's
     pre-shape, move in, close to the skill's posture, lift 12 cm (8 cm where 12 is out of reach)
@@ -1007,11 +984,6 @@ def pour_targets(key: np.ndarray, mouth: np.ndarray, toward: np.ndarray, pivot: 
         grasp = key if angle <= pivot else at - length * d
         out.append((angle, Target.axis_aligned(grasp, axis, d)))
     return out
-
-
-def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
 
 
 motions.register("grasp", GraspMotion, origin="skillgraph.sim.motion")

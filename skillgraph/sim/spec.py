@@ -83,7 +83,7 @@ class WaterSpec(_Strict):
     # contact-solver iterations per step for a world with water (the default world runs 50):
     # drops in a bottle squeezed by a hand are a stiff contact stack, and at 50 the solver's
     # leftover penetration pushed drops out through the 2.5 mm wall (humanoid pour, bench
-    # seeds 1000-1014: 5/12 poured at 50, 8/12 at 120 and at 200)
+    # seeds 1000-1014, the grasp 9 cm up: 5/12 poured at 50, 8/12 at 120 and at 200)
     solver_iterations: int = Field(default=120, ge=1, le=1000)
 
 

@@ -19,7 +19,7 @@ from skillgraph.robot import RobotProfile
 from skillgraph.skill import Skill, SkillParams
 from skillgraph.world import Behaviour, Observation, World
 from skillgraph.sim.camera import Camera, mounted_pose
-from skillgraph.sim.client import SimClient
+from skillgraph.sim.client import DEFAULT_SOLVER_ITERATIONS, SimClient
 from skillgraph.sim.predicates import Thresholds, read_state
 from skillgraph.sim.robot_body import RobotBody
 from skillgraph.sim.scene import Scene, SceneSpec, build_scene, scene_spec
@@ -49,7 +49,7 @@ class SimWorld(World):
         if self.camera_name not in profile.cameras:
             raise UnknownNameError("camera", self.camera_name, profile.cameras)
         spec = scene_spec(scene) if isinstance(scene, str) else scene
-        iterations = spec.water.solver_iterations if spec.water is not None else 50
+        iterations = spec.water.solver_iterations if spec.water else DEFAULT_SOLVER_ITERATIONS
         self.client = SimClient(gui=gui, solver_iterations=iterations)
         self.robot = RobotBody(self.client, profile)
         self.scene: Scene = build_scene(self.client, spec, profile.workspace, seed)
