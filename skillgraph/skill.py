@@ -64,6 +64,10 @@ class Skill(ABC):
     # fingers squeeze; "guarded" stops once two links touch the object and squeezes only a little
     # further (a fingertip pinch: driven on, the tips' arcs rise and ride over a thin object).
     closing: ClassVar[str] = "posture"
+    # How far a later carry may tip the hand holding what this skill grasped, beyond the tilt
+    # the carry ends with (deg); None: any (a parallel gripper is always held to the world's own
+    # limit, since two jaws let a tipped object turn between them).
+    max_carry_tilt_deg: ClassVar[float | None] = None
     # Name of the learned policy checkpoint for this skill, if it has one.
     checkpoint: ClassVar[str | None] = None
     # The parameter naming the scene object a learned policy is shown (its target channel):

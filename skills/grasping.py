@@ -68,6 +68,9 @@ class LiftUp(_Grasp):
     approach = "top"
     posture = "lift_up"
     preshape = "top_open"
+    # The fingers curl under the palm round the object: a palm tipped on the way pours it out
+    # (humanoid, deliver/coke seed 1012: a carry through 75 deg dropped the squashed can).
+    max_carry_tilt_deg = 45.0
     checkpoint = "lift_up"
 
 

@@ -577,31 +577,53 @@ def side_grasp_height(profile, arm: str, bottom_z: float, top_z: float) -> float
 def _holds(world, obj: str, ee: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float]]:
     """How to hold ``obj`` (in the hand at ``ee``) when putting it down: (hand position minus
     object centre, hand axis, the world direction to align it with, object centre above its
-    lowest point). First levelled: the hand turned about the object so that the object's most
-    vertical axis is vertical (a can held 20 deg off from above landed on its rim and toppled
-    off the human palm); then as it is held, in case the levelled hand is out of reach. The
-    hand may turn about the aligned axis either way."""
+    lowest point). First levelled: the hand turned about the object so that the object stands
+    as it rests, its own z axis vertical for the kinds that stand on it (a can held 20 deg off
+    from above landed on its rim and toppled off the human palm; a squashed can the top grasp
+    had turned on its edge, levelled on its most vertical axis, was put down on the edge and
+    rolled off the palm), else its most vertical axis. Then turned part of the way (a six-joint
+    arm over the human palm often cannot turn the hand a full 60 deg: a squashed can tilted 30
+    deg still falls flat), then as it is held. The hand may turn about the aligned axis either
+    way."""
+    from skillgraph.sim.predicates import UPRIGHT_KINDS
+
     pose = world.scene.pose(obj)
     centre = np.array(pose.position)
     rot = quat_to_matrix(pose.orientation)
     k = int(np.argmax(np.abs(rot[2])))
-    axis = rot[:, k] * np.sign(rot[2, k])
-    lo, hi = world.scene[obj].model.bounds_m
-    level = _rotation_between(axis, np.array([0.0, 0.0, 1.0]))
+    if world.scene.kind(obj) in UPRIGHT_KINDS and rot[2, 2] > -0.5:  # not upside down
+        k = 2
+    axis = rot[:, k] * (np.sign(rot[2, k]) or 1.0)
+    corners = world.scene.box_corners(obj) - centre
+    up = np.array([0.0, 0.0, 1.0])
+    tilt = math.degrees(math.acos(min(1.0, float(axis @ up))))
+    out = []
+    for frac in LEVEL_FRACTIONS if tilt > LEVEL_STEP_DEG else (1.0,):
+        turn = _rotation_between(axis, up, frac)
+        out.append((turn @ (ee[:3, 3] - centre), ee[:3, :3].T @ axis, turn @ axis,
+                    -float((corners @ turn.T)[:, 2].min())))
     as_held = _vertical_axis(ee)
-    return [
-        (level @ (ee[:3, 3] - centre), ee[:3, :3].T @ axis, np.array([0.0, 0.0, 1.0]),
-         0.5 * (hi[k] - lo[k])),
-        (ee[:3, 3] - centre, as_held, ee[:3, :3] @ as_held,
-         centre[2] - world.scene.box_corners(obj)[:, 2].min()),
-    ]
+    out.append((ee[:3, 3] - centre, as_held, ee[:3, :3] @ as_held, -float(corners[:, 2].min())))
+    return out
 
 
-def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking unit vector ``a`` to unit vector ``b`` (not opposite)."""
-    v, c = np.cross(a, b), float(a @ b)
-    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-    return np.eye(3) + vx + vx @ vx / (1.0 + c)
+# How far a held object is turned toward standing as it rests (_holds), when it is tilted more
+# than LEVEL_STEP_DEG: all the way first, then part of it.
+LEVEL_FRACTIONS = (1.0, 2 / 3, 1 / 3)
+LEVEL_STEP_DEG = 15.0
+
+
+def _rotation_between(a: np.ndarray, b: np.ndarray, frac: float = 1.0) -> np.ndarray:
+    """The smallest rotation taking unit vector ``a`` to unit vector ``b`` (not opposite), or
+    ``frac`` of it (the same axis, that share of the angle)."""
+    v = np.cross(a, b)
+    s, c = float(np.linalg.norm(v)), float(a @ b)
+    if s < 1e-12:
+        return np.eye(3)
+    angle = frac * math.atan2(s, c)
+    n = v / s
+    nx = np.array([[0.0, -n[2], n[1]], [n[2], 0.0, -n[0]], [-n[1], n[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * nx + (1.0 - math.cos(angle)) * nx @ nx
 
 
 def _vertical_axis(ee: np.ndarray) -> np.ndarray:

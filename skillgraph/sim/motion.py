@@ -214,6 +214,9 @@ class _Checks:
     # about 0.05 rad, a centimetre at the hand, and a route planned at zero clearance met the
     # can it was going to grasp.
     route_margin_m = 0.015
+    # how much deeper a contact a path starts in may get on its way out (the checker's depth
+    # is read every 0.02 rad of the path, and a grazing contact's depth wobbles as it slides)
+    deepening_m = 0.002
 
     def __init__(self, world, touch: tuple[str, ...] = (), skip: tuple[str, ...] = (),
                  searches: int = 1, extra: tuple = ()):
@@ -235,25 +238,29 @@ class _Checks:
         """Violations along the straight joint-space segments through ``qs``.
 
         Args:
-            from_contact: contacts the path starts in are allowed until they first clear (the
-                arm may rest against something when the motion begins, e.g. a forearm grazing
-                the human hand after a lift, and must be free to move away from it).
+            from_contact: contacts the path starts in are allowed until they first clear, as
+                long as they get no deeper (the arm may rest against something when the
+                motion begins, e.g. a forearm grazing the human hand after a lift, and must be
+                free to move away from it, not further into it: on humanoid seed 1005 a carry
+                pressed on into the hand, which stopped the shoulder 0.86 rad behind its
+                command until it slipped past and threw the can).
         """
         from skillgraph.kinematics.feasibility import check_path
 
         checker = self.touch if touching else self.clear if margin else self.free
         if not from_contact:
             return [str(v) for v in check_path(self.model, qs, checker=checker).violations]
-        allowed = {(c.link, c.other) for c in checker.contacts(qs[0])}
+        allowed = {(c.link, c.other): c.depth_m for c in checker.contacts(qs[0])}
         out: list[str] = []
         for k in range(len(qs) - 1):
             a, b = qs[k], qs[k + 1]
             n = max(1, math.ceil(float(np.max(np.abs(b - a))) / 0.02))
             for j in range(1, n + 1):
                 hits = {(c.link, c.other): c for c in checker.contacts(a + (b - a) * (j / n))}
-                allowed &= set(hits)  # a contact that cleared is an obstacle again
+                # a contact that cleared is an obstacle again; one may not deepen meanwhile
+                allowed = {key: d for key, d in allowed.items() if key in hits}
                 for key, c in hits.items():
-                    if key not in allowed:
+                    if key not in allowed or c.depth_m > allowed[key] + self.deepening_m:
                         out.append(f"{c.link} hits {c.other} ({c.depth_m * 1000:.1f} mm deep) "
                                    f"at path s={k + j / n:.2f}")
                 if out:
@@ -395,15 +402,19 @@ def _carry_tilt_deg(world, arm: str, route: list[np.ndarray], steps: int = 8) ->
 def _tilting(world, arm: str, route: list[np.ndarray], obj: str) -> list[str]:
     """A one-line violation if carrying along ``route`` tips ``obj`` more than
     :data:`MAX_CARRY_TILT_DEG` beyond the tilt of the route's end (a handover pose may turn the
-    hand on purpose), else none. Only for a parallel gripper: two jaws hold an object about the
-    line through their contacts, so a tipped object turns in them; the humanoid's wrapped grasp
-    carries a can or a pinched tissue through 75-86 deg mid-route and delivers it (its
-    deliver/tissue went from 12/13 to 6/16 with the check)."""
+    hand on purpose), else none. For a parallel gripper: two jaws hold an object about the
+    line through their contacts, so a tipped object turns in them. For a hand, only where the
+    skill that grasped the object sets a limit (``Skill.max_carry_tilt_deg``): the humanoid's
+    wrapped grasp carries a can or a pinched tissue through 75-86 deg mid-route and delivers it
+    (its deliver/tissue went from 12/13 to 6/16 with the check)."""
+    limit = MAX_CARRY_TILT_DEG
     if not world.profile.hand_of(arm).is_gripper:
-        return []
+        limit = getattr(getattr(world, "grasped_with", {}).get(obj), "max_carry_tilt_deg", None)
+        if limit is None:
+            return []
     tilt = _carry_tilt_deg(world, arm, route)
     planned = _carry_tilt_deg(world, arm, [route[0], route[-1]], steps=1)
-    if tilt - planned > MAX_CARRY_TILT_DEG:
+    if tilt - planned > limit:
         return [f"the carry tips the {obj} {tilt:.0f} deg on the way ({planned:.0f} at its end)"]
     return []
 
@@ -413,7 +424,7 @@ def _carry_speed(world, params) -> float:
     (lift_up, top_pinch) holds less than a wrapped side grasp, and a fast carry shook a puck
     out of the hand on its way to the human's."""
     how = getattr(world, "grasped_with", {}).get(params.obj)  # a world may not record it
-    return 0.6 if how in (None, "side") else 0.35
+    return 0.6 if getattr(how, "approach", "side") == "side" else 0.35
 
 
 def _raised_configs(world, arm: str, q: np.ndarray, heights=(0.08, 0.16)) -> list[np.ndarray]:
@@ -608,7 +619,7 @@ class GraspMotion(MotionBehaviour):
     def _closed(self, arm: str, plan: dict[str, np.ndarray]):
         """What the hand does once closed on the object: lift it and hold it for a second."""
         w, p = self.world, self.params
-        w.grasped_with[p.obj] = getattr(self.skill, "approach", "side")
+        w.grasped_with[p.obj] = self.skill
         self.say(f"lifting the {p.obj}")
         yield from self.play("lift", [self.arm_dict(arm, plan["key"]), self.arm_dict(arm, plan["lift"])],
                              scale=0.5)

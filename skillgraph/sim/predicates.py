@@ -38,7 +38,7 @@ TRUE_SHAPE = {
 }
 # Upright: the body's z axis within upright_deg of vertical; for the flat kinds (a squashed
 # can, a tissue) that is lying on their flat side, as they rest (a placed one must be, too).
-_UPRIGHT_KINDS = {"can", "bottle", "spray_bottle", "cup", "mug", "box", "squashed_can", "tissue"}
+UPRIGHT_KINDS = {"can", "bottle", "spray_bottle", "cup", "mug", "box", "squashed_can", "tissue"}
 _GRASPABLE = {"can", "bottle", "spray_bottle", "squashed_can", "tissue", "cup", "mug", "box", "ball"}
 # Containers things are put into (Inside); a cup receives water (Poured), not cans.
 _OPEN_BINS = {"bin"}
@@ -97,7 +97,7 @@ def read_state(world, th: Thresholds) -> State:
         if bottom > table_z + th.lifted_m:
             facts.add(Lifted(name))
         z_axis = quat_to_matrix(pose.orientation)[:, 2]
-        if kind in _UPRIGHT_KINDS and z_axis[2] > np.cos(np.radians(th.upright_deg)):
+        if kind in UPRIGHT_KINDS and z_axis[2] > np.cos(np.radians(th.upright_deg)):
             facts.add(Upright(name))
         if human is not None and name not in held and OnTable(name) not in facts:
             near = world.client.getClosestPoints(sc.body(name), sc.body(human), th.delivered_m)

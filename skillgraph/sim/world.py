@@ -55,8 +55,8 @@ class SimWorld(World):
         self.scene: Scene = build_scene(self.client, spec, profile.workspace, seed)
         self.on_frame, self.record_every = on_frame, record_every
         self.control_steps = 0
-        # object -> the approach ("side"/"top") of the grasp that took it: how hard to carry it
-        self.grasped_with: dict[str, str] = {}
+        # object -> the grasp skill that took it: how fast and how tipped it may be carried
+        self.grasped_with: dict[str, Skill] = {}
         self.taken: dict[str, str] = {}  # object -> the recipient who took it away (delivered)
         # human hand -> the arm whose hand held it through a handshake's hold (HandshakeMotion
         # samples the contacts; Shaken is read from here after the hands let go)

@@ -1,0 +1,144 @@
+"""Putting a held object down on the humanoid (deliver, place).
+
+How it is turned before release, how the carry may tip it, and a path that starts in contact.
+The slow tests replay the `skillgraph bench expert --case deliver/coke` seeds each change fixed
+(1005: the carry pressed the forearm on into the human hand and threw the can; 1012: the carry
+tipped the palm 75 deg and the squashed can fell out).
+"""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from skillgraph.bench import CASES, run_trial
+from skillgraph.registry import load_robot, skills
+from skillgraph.sim import motion
+from skillgraph.sim.expert import LEVEL_FRACTIONS, ExpertPolicy, _holds, _rotation_between
+from skillgraph.sim.scene import scene_spec
+from skillgraph.sim.world import SimWorld
+
+CASE = {c.name: c for c in CASES}
+UP = np.array([0.0, 0.0, 1.0])
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = SimWorld(load_robot("humanoid"), scene_spec("bar").only("coke", "fanta", "hand"), 0)
+    yield w
+    w.close()
+
+
+def _angle_deg(a, b) -> float:
+    c = a @ b / np.linalg.norm(a) / np.linalg.norm(b)
+    return math.degrees(math.acos(float(np.clip(c, -1.0, 1.0))))
+
+
+def test_partial_rotation_turns_that_share_of_the_angle_about_the_same_axis():
+    a = np.array([1.0, 0.0, 0.0])
+    for frac in (1.0, 2 / 3, 0.25):
+        r = _rotation_between(a, UP, frac)
+        assert np.allclose(r @ r.T, np.eye(3), atol=1e-12) and math.isclose(np.linalg.det(r), 1.0)
+        assert math.isclose(_angle_deg(r @ a, a), 90.0 * frac, abs_tol=1e-9)
+        assert abs((r @ a)[1]) < 1e-12  # in the plane of a and b
+    assert np.allclose(_rotation_between(UP, UP), np.eye(3))
+
+
+def test_a_squashed_can_on_its_edge_is_put_down_flat_or_part_of_the_way(world):
+    # the top grasp turns the puck up to 60 deg in the hand; levelling it on its most vertical
+    # axis kept it on its edge
+    body = world.scene.body("coke")
+    pos = np.array(world.scene.pose("coke").position) + [0.0, 0.0, 0.2]
+    tilt = math.radians(60.0)
+    world.client.resetBasePositionAndOrientation(
+        body, pos.tolist(), [math.sin(tilt / 2), 0.0, 0.0, math.cos(tilt / 2)])
+    ee = np.eye(4)
+    ee[:3, 3] = pos + [0.0, 0.0, 0.03]
+    holds = _holds(world, "coke", ee)
+    assert len(holds) == len(LEVEL_FRACTIONS) + 1
+    axis = world.scene.pose("coke").matrix()[:3, 2]
+    lo, hi = world.scene["coke"].model.bounds_m
+    for (offset, axis_local, axis_world, _), frac in zip(holds, LEVEL_FRACTIONS, strict=False):
+        # the hand's axis is the can's own z axis, brought that share of the way to vertical
+        assert np.allclose(ee[:3, :3] @ axis_local, axis)
+        assert math.isclose(_angle_deg(axis_world, UP), 60.0 * (1 - frac), abs_tol=1e-6)
+        assert math.isclose(np.linalg.norm(offset), 0.03, abs_tol=1e-9)  # turned about the can
+    assert math.isclose(holds[0][3], 0.5 * (hi[2] - lo[2]), abs_tol=1e-9)  # lying flat
+    offset, axis_local, axis_world, _ = holds[-1]  # as held: the hand as it is
+    assert np.allclose(offset, [0.0, 0.0, 0.03])
+    assert np.allclose(axis_world, ee[:3, :3] @ axis_local)
+
+
+def test_a_can_held_upright_is_levelled_once(world):
+    world.client.resetBasePositionAndOrientation(world.scene.body("fanta"), [0.4, 0.0, 1.0],
+                                                 [0.0, 0.0, 0.0, 1.0])
+    ee = np.eye(4)
+    ee[:3, 3] = [0.4, -0.05, 1.0]
+    assert len(_holds(world, "fanta", ee)) == 2  # levelled, as held
+
+
+def _hand_down_to_the_table(world):
+    """Return the checks, a right-arm configuration touching the table, it 3 mm lower, 3 cm up.
+
+    The hand is palm down, moved by continuation IK.
+    """
+    from skillgraph.kinematics.ik import Target
+
+    checks = motion._Checks(world)
+    c, s = math.cos(math.radians(45)), math.sin(math.radians(45))  # the arm's comfortable yaw
+    down = np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
+    pose = np.eye(4)
+    pose[:3, :3] = down
+
+    def at(z, seed):
+        pose[:3, 3] = [0.42, -0.15, z]
+        return motion._continue(world, "right", [Target.pose(pose.copy())], seed)
+
+    pose[:3, 3] = [0.42, -0.15, 0.90]
+    expert = ExpertPolicy()
+    params = SimpleNamespace(obj="coke", arm="right")
+    clear = expert._collision_free(skills.get("lift_up"), params, world)
+    res = expert.ik(world, "right").solve(Target.pose(pose.copy()), world.q_full(), accept=clear)
+    assert res.converged
+    q = res.q
+    for z in np.arange(0.90, 0.70, -0.002):
+        q = at(z, q)
+        hits = checks.config(q)
+        if hits:
+            assert "table" in hits[0]
+            return checks, q, at(z - 0.003, q), at(z + 0.03, q)
+    pytest.fail("the hand never reached the table")
+
+
+def test_a_path_that_starts_in_contact_may_leave_it_but_not_go_deeper(world):
+    checks, touching, deeper, away = _hand_down_to_the_table(world)
+    assert checks.path([touching, away], from_contact=True) == []
+    assert checks.path([touching, away])  # without from_contact the start itself is refused
+    problems = checks.path([touching, deeper], from_contact=True)
+    # refused for the fingertips it started on, now 2 mm deeper (not only for the new one)
+    started = {c.link for c in checks.free.contacts(touching)}
+    assert any(p.split(" hits ")[0] in started and "table" in p for p in problems), problems
+
+
+def test_a_carry_may_not_tip_what_a_top_power_grasp_holds(world):
+    q0 = world.q_full()
+    wrist = world.profile.arms["right"].joints[-1]
+    q1 = q0.copy()
+    q1[world.model.index(wrist)] += 1.4
+    route = [q0, q1, q0]
+    assert motion._carry_tilt_deg(world, "right", route) > 60.0
+    world.grasped_with["coke"] = skills.get("lift_up")
+    assert skills.get("lift_up").max_carry_tilt_deg == 45.0
+    assert "tips the coke" in motion._tilting(world, "right", route, "coke")[0]
+    world.grasped_with["coke"] = skills.get("side_grasp")  # a wrapped grasp: any tilt
+    assert motion._tilting(world, "right", route, "coke") == []
+    assert motion._tilting(world, "right", [q0, q0], "coke") == []
+
+
+@pytest.mark.slow
+@pytest.mark.sim
+@pytest.mark.parametrize("seed", [1005, 1012])
+def test_the_squashed_can_is_delivered(seed):
+    t = run_trial(CASE["deliver/coke"], seed)
+    assert t.ok, t.reason
