@@ -582,9 +582,9 @@ def _holds(world, obj: str, ee: np.ndarray) -> list[tuple[np.ndarray, np.ndarray
     from above landed on its rim and toppled off the human palm; a squashed can the top grasp
     had turned on its edge, levelled on its most vertical axis, was put down on the edge and
     rolled off the palm), else its most vertical axis. Then turned part of the way (a six-joint
-    arm over the human palm often cannot turn the hand a full 60 deg: a squashed can tilted 30
-    deg still falls flat), then as it is held. The hand may turn about the aligned axis either
-    way."""
+    arm over the human palm often cannot turn the hand a full 60 deg; on deliver/coke seed 1005
+    the can, turned a third of the way and let go at 48 deg, fell flat), then as it is held.
+    The hand may turn about the aligned axis either way."""
     from skillgraph.sim.predicates import UPRIGHT_KINDS
 
     pose = world.scene.pose(obj)
