@@ -386,11 +386,14 @@ def _ready_chain(world, arm: str, start: np.ndarray) -> list[np.ndarray]:
 MAX_CARRY_TILT_DEG = 45.0
 
 
-def _carry_tilt_deg(world, arm: str, route: list[np.ndarray], steps: int = 8) -> float:
+def _carry_tilt_deg(world, arm: str, route: list[np.ndarray], steps: int = 8,
+                    reference: np.ndarray | None = None) -> float:
     """The largest angle (deg) between the vertical and the held object's axis that was
-    vertical at ``route[0]``, along the straight joint-space segments of ``route``."""
+    vertical at ``reference`` (default ``route[0]``), along the straight joint-space segments
+    of ``route``."""
     ee = world.profile.arms[arm].ee_frame
-    up = world.model.frame_pose(route[0], ee)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    at = route[0] if reference is None else reference
+    up = world.model.frame_pose(at, ee)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
     worst = 0.0
     for a, b in zip(route[:-1], route[1:], strict=False):
         for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
@@ -407,16 +410,44 @@ def _tilting(world, arm: str, route: list[np.ndarray], obj: str) -> list[str]:
     skill that grasped the object sets a limit (``Skill.max_carry_tilt_deg``): the humanoid's
     wrapped grasp carries a can or a pinched tissue through 75-86 deg mid-route and delivers it
     (its deliver/tissue went from 12/13 to 6/16 with the check)."""
-    limit = MAX_CARRY_TILT_DEG
-    if not world.profile.hand_of(arm).is_gripper:
-        limit = getattr(getattr(world, "grasped_with", {}).get(obj), "max_carry_tilt_deg", None)
-        if limit is None:
-            return []
+    limit = _carry_tilt_limit(world, arm, obj)
+    if limit is None:
+        return []
     tilt = _carry_tilt_deg(world, arm, route)
     planned = _carry_tilt_deg(world, arm, [route[0], route[-1]], steps=1)
     if tilt - planned > limit:
         return [f"the carry tips the {obj} {tilt:.0f} deg on the way ({planned:.0f} at its end)"]
     return []
+
+
+def _carry_tilt_limit(world, arm: str, obj: str) -> float | None:
+    """How far (deg) a carry of ``obj`` in ``arm``'s hand may tip it beyond the tilt of its end;
+    None: any (see :func:`_tilting`)."""
+    if world.profile.hand_of(arm).is_gripper:
+        return MAX_CARRY_TILT_DEG
+    return getattr(getattr(world, "grasped_with", {}).get(obj), "max_carry_tilt_deg", None)
+
+
+def _level_edges(world, arm: str, start: np.ndarray, goal: np.ndarray, obj: str):
+    """For :func:`_route`: ``keeps(a, b)``, whether the straight segment a-b keeps the object
+    held at ``start`` within its carry tilt limit (beyond the tilt at ``goal``), memoised; None
+    when the object has no limit. Routing round a tipping edge finds the level way where a
+    check of the finished route only refused it (humanoid, "Hand me the squashed Coke" seed
+    17: every handover pose refused, each route tipping the palm 75 deg).
+    """
+    limit = _carry_tilt_limit(world, arm, obj)
+    if limit is None:
+        return None
+    allowed = _carry_tilt_deg(world, arm, [start, goal], steps=1) + limit
+    seen: dict[tuple[bytes, bytes], bool] = {}
+
+    def keeps(a: np.ndarray, b: np.ndarray) -> bool:
+        key = (a.tobytes(), b.tobytes())
+        if key not in seen:
+            seen[key] = _carry_tilt_deg(world, arm, [a, b], reference=start) <= allowed
+        return seen[key]
+
+    return keeps
 
 
 def _carry_speed(world, params) -> float:
@@ -442,7 +473,7 @@ def _raised_configs(world, arm: str, q: np.ndarray, heights=(0.08, 0.16)) -> lis
 
 def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks,
            via_goal: list[np.ndarray] = (), from_contact: bool = False,
-           seed: int = 0) -> tuple[list[np.ndarray], list[str]]:
+           seed: int = 0, keeps=None) -> tuple[list[np.ndarray], list[str]]:
     """Collision-free joint-space waypoints from ``start`` to ``goal``.
 
     First the straight segment; then the shortest way over a small roadmap whose nodes are the
@@ -450,7 +481,8 @@ def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks
     the line it is approached along, or above the start) and the goal, with an edge wherever the straight segment is clear (checked lazily, memoised);
     then, within this motion's search budget, RRT-Connect. Returns (waypoints, problems);
     problems name what blocks the straight segment when every way fails. ``from_contact``: see
-    :meth:`_Checks.path` (applies to the segments leaving the start).
+    :meth:`_Checks.path` (applies to the segments leaving the start). ``keeps(a, b)``: a
+    further test every roadmap edge must pass (:func:`_level_edges`; the search ignores it).
     """
     import networkx as nx
 
@@ -461,8 +493,11 @@ def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks
     nodes.append(goal)
     target = len(nodes) - 1
     problems = []
+    def clear(a, b, contact, margin):
+        return checks.segment(a, b, contact, margin) and (keeps is None or keeps(a, b))
+
     for margin in (True, False):  # a way with clearance to spare, else any clear way
-        edge = checks.segment(start, goal, from_contact, margin)
+        edge = clear(start, goal, from_contact, margin)
         if edge:
             return [start, goal], []
         if not margin:
@@ -479,7 +514,7 @@ def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks
             except nx.NetworkXNoPath:
                 break
             blocked = [(a, b) for a, b in zip(best, best[1:], strict=False)
-                       if not checks.segment(nodes[a], nodes[b], from_contact and a == 0, margin)]
+                       if not clear(nodes[a], nodes[b], from_contact and a == 0, margin)]
             if not blocked:
                 return [nodes[i] for i in best], []
             g.remove_edges_from(blocked)
@@ -705,7 +740,9 @@ class DeliverMotion(MotionBehaviour):
             # the human fingers reach toward the robot, under the elbow of an arm coming
             # from the middle of the table: over them, from above
             via = lifts + _raised_configs(w, arm, q_above, (0.06, 0.12))
-            route, problems = _route(w, arm, start, q_above, checks, via_goal=via, from_contact=True)
+            level = _level_edges(w, arm, start, q_above, p.obj)
+            route, problems = _route(w, arm, start, q_above, checks, via_goal=via,
+                                     from_contact=True, keeps=level)
             problems = problems or _tilting(w, arm, route, p.obj)
             if problems:
                 return problems
@@ -765,7 +802,8 @@ class PlaceMotion(MotionBehaviour):
             if problems:
                 return problems
             route, problems = _route(w, arm, start, q_above, checks, from_contact=True,
-                                     via_goal=lifts + _raised_configs(w, arm, q_above, (0.08,)))
+                                     via_goal=lifts + _raised_configs(w, arm, q_above, (0.08,)),
+                                     keeps=_level_edges(w, arm, start, q_above, p.obj))
             problems = problems or _tilting(w, arm, route, p.obj)
             if problems:
                 return problems

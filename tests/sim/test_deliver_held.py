@@ -142,3 +142,42 @@ def test_a_carry_may_not_tip_what_a_top_power_grasp_holds(world):
 def test_the_squashed_can_is_delivered(seed):
     t = run_trial(CASE["deliver/coke"], seed)
     assert t.ok, t.reason
+
+
+def test_the_tilt_limit_is_a_route_filter_for_what_a_top_power_grasp_holds(world):
+    q0 = world.q_full()
+    q1 = q0.copy()
+    q1[world.model.index(world.profile.arms["right"].joints[-1])] += 1.4
+    world.grasped_with["coke"] = skills.get("side_grasp")
+    assert motion._level_edges(world, "right", q0, q0, "coke") is None
+    world.grasped_with["coke"] = skills.get("lift_up")
+    keeps = motion._level_edges(world, "right", q0, q0, "coke")
+    assert keeps(q0, q0) and not keeps(q0, q1)
+    # ending tipped is allowed: the limit counts beyond the tilt at the route's end
+    assert motion._level_edges(world, "right", q0, q1, "coke")(q0, q1)
+
+
+def test_a_route_goes_round_an_edge_the_filter_refuses():
+    from skillgraph.kinematics.ik import Target
+
+    world = SimWorld(load_robot("humanoid"), scene_spec("bar").only("coke", "fanta", "hand"), 0)
+    checks, start, _, _ = _hand_down_to_the_table(world)
+    start = motion._continue(world, "right", [Target.pose(_raised(world, start, 0.15))], start)
+    goal = motion._continue(world, "right", [Target.pose(_raised(world, start, 0.10, dy=0.15))],
+                            start)
+    assert motion._route(world, "right", start, goal, checks)[0] == [start, goal]  # straight
+
+    def keeps(a, b):
+        return not (np.array_equal(a, start) and np.array_equal(b, goal))
+
+    route, problems = motion._route(world, "right", start, goal, checks, keeps=keeps)
+    assert not problems and len(route) > 2
+    assert route[0] is start and route[-1] is goal
+    assert all(keeps(a, b) for a, b in zip(route, route[1:], strict=False))
+    world.close()
+
+
+def _raised(world, q, dz, dy=0.0):
+    pose = world.model.frame_pose(q, world.profile.arms["right"].ee_frame).copy()
+    pose[:3, 3] += [0.0, dy, dz]
+    return pose
