@@ -493,6 +493,7 @@ def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks
     nodes.append(goal)
     target = len(nodes) - 1
     problems = []
+
     def clear(a, b, contact, margin):
         return checks.segment(a, b, contact, margin) and (keeps is None or keeps(a, b))
 
