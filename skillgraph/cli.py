@@ -383,6 +383,34 @@ def bench_speed_cmd(
     out.print(t)
 
 
+@bench_app.command("policy")
+def bench_policy_cmd(
+    calls: Annotated[int, typer.Option(help="Timed batch-1 predictions per row.")] = 200,
+    repeats: Annotated[int, typer.Option(help="WKV repeats (minimum shown).")] = 5,
+    checkpoint: Annotated[Optional[Path], typer.Option(
+        help="A RASNet checkpoint (default: the humanoid's side_grasp).")] = None,
+    frame: Annotated[str, typer.Option(
+        help="sim: a rendered bar-scene frame, target grounded; random: noise, fixed box.")] = "sim",
+    threads: Annotated[Optional[int], typer.Option(help="torch threads (default: torch's).")] = None,
+    model: Annotated[bool, typer.Option("--model", help="Also time the model and ablations.")] = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """RASNet-GMM batch-1 inference (Hz) beside a ResNet-18, and the fast WKV against its loop."""
+    import torch
+
+    from skillgraph.policy import benchmark
+
+    if threads:
+        torch.set_num_threads(threads)
+    if as_json:
+        _print_json(benchmark.collect(repeats=repeats, calls=calls, checkpoint=checkpoint,
+                                      frame=frame))
+        return
+    sections = ("inference", "wkv") + (("model",) if model else ())
+    benchmark.report(out, sections=sections, repeats=repeats, calls=calls, checkpoint=checkpoint,
+                     frame=frame)
+
+
 # Demonstrations -> training -> evaluation of a learned skill (skillgraph/demos/commands.py).
 from skillgraph.demos import commands as _demos  # noqa: E402
 

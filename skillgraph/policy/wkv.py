@@ -1,4 +1,4 @@
-"""The recurrent WKV of eq:wkv: a fast, numerically stable parallel scan and its reference loop.
+"""The recurrent WKV of eq:wkv: a fast closed form, a log-space scan, and the reference loop.
 
 The recurrence (per channel, over a sequence of tokens i = 0..L-1)::
 
@@ -15,15 +15,42 @@ Choices where the paper is loose:
 * As written in the paper, ``n_i`` already holds token i, so the bonus ``e^u`` is extra weight on
   the current token (its total weight is ``(1 + e^u) e^{k_i}``).
 
-The fast scan is a parallel prefix scan (Hillis-Steele, ceil(log2 L) vectorised steps) over
-the associative combination of segment states: a segment's state is ``e^m (n, d)`` plus the sum W
-of its decays, and segment A followed by segment B gives ``state_A * exp(-W_B) + state_B``. Every
-state is kept in log space with its own running maximum exponent ``m``, so no exponential ever
-sees a positive argument: large keys or decays cannot overflow, and no (L x L) matrix is built.
-The maxima are detached (any reference exponent gives the same value, so gradients flow through
-``n`` and ``d`` exactly). WKV is also unchanged when one constant is added to all keys of a
-channel; both evaluations first subtract each channel's largest key, so the exponents stay near 0
-and float32 keeps its precision even for keys in the hundreds.
+Fast path, :func:`wkv_scan` (a closed form with cumulative decays). With ``S_i = w_0 + ... + w_i``
+token j reaches step i with weight ``e^{k_j} exp(-(S_i - S_j)) = exp(-S_i) exp(a_j)``,
+``a_j = k_j + S_j`` (w_0 cancels). The common factor ``exp(-S_i)`` cancels in the ratio, so with
+``E_j = exp(a_j - r)`` for any per-channel constant r::
+
+    WKV_i = (cumsum(E v)_i + e^u E_i v_i) / (cumsum(E)_i + e^u E_i)
+
+That is a handful of vectorised tensor operations and no (L x L) matrix: forward, the cumulative
+sums of w, E v and E and one exp; backward (a custom autograd function with the analytic
+gradient), the reversed cumulative sums of ``g / Z`` and ``g y / Z`` (Z the denominator), and the
+decays' gradient in closed form from the forward's sums. Why it is stable:
+
+* r is the mid-range of ``a`` over the sequence, per channel, so every exponent lies in
+  ``[-spread/2, spread/2]`` (``spread = max a - min a``). The float32 path is taken only while the
+  spread is at most 80: no exponential, sum or reciprocal (the backward's ``1/Z``) can overflow
+  or leave the normal range. Its exponents are rounded to about ``eps * spread / 2``, which
+  moves a WKV by at most that fraction of its values' range (2.4e-6 at a spread of 80, about
+  1e-6 at the 30 to 50 of a trained model). A larger spread (long sequences, big decays or keys)
+  runs the same formula in float64 (up to 1200: e^600 is still far inside its range), and beyond
+  that the log-space scan below (in float64), which has no range limit. Keys are first shifted by
+  their per-channel maximum, so a large common key offset costs no precision (WKV is unchanged by
+  it).
+* The values are centred on their per-channel mean c before the sums (``WKV(v) = WKV(v - c) + c``
+  because the weights sum to one), so a large offset in v costs no precision in the sums, and the
+  backward's differences ``v_j - WKV_i`` are formed from small numbers. c is a constant to
+  autograd; that gives the exact gradient, for the same reason.
+* No log of v is taken, so signed values need no shift; the denominator is a sum of positive
+  terms.
+
+:func:`wkv_logscan` is the previous fast path, kept as the range-free fallback: a parallel prefix
+scan (Hillis-Steele, ceil(log2 L) vectorised steps) over the associative combination of segment
+states: a segment's state is ``e^m (n, d)`` plus the sum W of its decays, and segment A followed by
+segment B gives ``state_A * exp(-W_B) + state_B``. Every state is kept in log space with its own
+running maximum exponent ``m``, so no exponential ever sees a positive argument. The maxima are
+detached (any reference exponent gives the same value, so gradients flow through ``n`` and ``d``
+exactly). :func:`wkv_loop` is the reference, one token at a time.
 """
 
 from __future__ import annotations
@@ -31,6 +58,119 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 from torch import Tensor
+
+# Largest exponent spread (max a - min a over a channel's sequence) run in float32 / float64:
+# the mid-range reference keeps exponents within +-spread/2 (float32 is normal down to e^-87.3
+# and finite up to e^88.7; float64 to e^-708 / e^709), leaving room for the sums over L tokens
+# and the reciprocals of the backward.
+F32_MAX_SPREAD = 80.0
+F64_MAX_SPREAD = 1200.0
+
+
+def _exponents(w: Tensor, k: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """Return ``a = k - max(k) + cumsum(w)`` (B, L, D) and its per-channel min and max."""
+    k = k - k.amax(dim=1, keepdim=True)
+    a = torch.cumsum(w, dim=1).add_(k)
+    return a, a.amin(dim=1, keepdim=True), a.amax(dim=1, keepdim=True)  # (aminmax is slower)
+
+
+def _closed_form(a: Tensor, mid: Tensor, v: Tensor, b: Tensor) -> tuple[Tensor, ...]:
+    """WKV from exponents ``a`` (overwritten) with reference ``mid``; ``b = e^u``.
+
+    Returns the WKV and what the backward needs: (y, yc, e, vc, sums, z, be).
+    """
+    c = v.mean(dim=1, keepdim=True)
+    vc = v - c
+    buf = torch.empty((2, *v.shape), dtype=v.dtype, device=v.device)
+    e = torch.exp(a.sub_(mid), out=buf[1])          # E_j
+    torch.mul(e, vc, out=buf[0])                     # E_j v_j
+    be = e * b                                       # bonus weight of the current token
+    sums = buf.cumsum(dim=2)                         # N_i, D_i: sums over j <= i
+    z = sums[1] + be                                 # denominator Z_i
+    yc = torch.addcmul(sums[0], be, vc).div_(z)
+    return yc + c, yc, e, vc, sums, z, be
+
+
+def _reverse_cumsum(x: Tensor, dim: int) -> Tensor:
+    return x.flip(dim).cumsum(dim).flip(dim)
+
+
+class _ClosedFormWKV(torch.autograd.Function):
+    """The closed form with its analytic backward; inputs already in the compute dtype."""
+
+    @staticmethod
+    def forward(ctx, w, k, v, u, a, mid):  # noqa: D102 - see wkv_scan
+        y, yc, e, vc, sums, z, be = _closed_form(a, mid, v, torch.exp(u))
+        ctx.save_for_backward(yc, e, vc, sums, z, be)
+        ctx.u_shape = u.shape
+        return y
+
+    @staticmethod
+    def backward(ctx, g):  # noqa: D102
+        # y_i = P_i / Z_i with P_i = N_i + b E_i v_i, Z_i = D_i + b E_i, N_i = sum_{j<=i} E_j v_j
+        # and D_i = sum_{j<=i} E_j (v centred; the WKV and its gradient do not see the shift).
+        yc, e, vc, sums, z, be = ctx.saved_tensors
+        need_w, need_k, need_v, need_u = ctx.needs_input_grad[:4]
+        buf = torch.empty((2, *g.shape), dtype=e.dtype, device=e.device)
+        gp = torch.div(g, z, out=buf[0])                    # dL/dP_i
+        torch.mul(gp, yc, out=buf[1])                       # -dL/dZ_i
+        r, q = _reverse_cumsum(buf, 2)                      # R_j, Q_j: sums over i >= j
+        bgp = be * gp
+        dw = dk = dv = du = None
+        if need_v:
+            dv = torch.addcmul(bgp, e, r)                   # E_j (R_j + b gp_j)
+        if need_k or need_u:
+            f = bgp * (vc - yc)                             # dL/du per element
+            if need_k:                                      # dL/dk_j = dL/da_j
+                dk = torch.addcmul(f, e, torch.addcmul(q, vc, r, value=-1), value=-1)
+            if need_u:
+                du = f.sum() if len(ctx.u_shape) == 0 else f.sum_to_size(ctx.u_shape)
+        if need_w:
+            # a_j holds w_t for every t <= j, so dL/dw_t = sum_{j>=t} dL/da_j; summed in closed
+            # form (N_i - y_i D_i = -b E_i (v_i - y_i) cancels the bonus terms) this is
+            # dL/dw_t = D_{t-1} Q_t - N_{t-1} R_t, and 0 for t = 0 (w_0 meets no earlier state).
+            n, d = sums
+            dw = torch.empty_like(e)
+            dw[:, 0] = 0
+            torch.mul(d[:, :-1], q[:, 1:], out=dw[:, 1:])
+            dw[:, 1:].addcmul_(n[:, :-1], r[:, 1:], value=-1)
+        return dw, dk, dv, du, None, None
+
+
+def wkv_scan(w: Tensor, k: Tensor, v: Tensor, u: Tensor | float) -> Tensor:
+    """Evaluate eq:wkv over a sequence with the closed form (see the module); differentiable.
+
+    Args:
+        w: Decays, (B, L, D), >= 0 (the state is multiplied by ``exp(-w_i)`` at step i).
+        k: Log key weights, (B, L, D).
+        v: Values, (B, L, D).
+        u: Bonus, (D,) or broadcastable to (B, L, D), in log units (``e^u`` multiplies the key).
+
+    Returns:
+        WKV, (B, L, D), same dtype as ``v``.
+
+    """
+    if v.shape[1] == 0:
+        return v.clone()
+    dtype = v.dtype if v.dtype in (torch.float32, torch.float64) else torch.float32
+    u = torch.as_tensor(u, device=v.device)
+    with torch.no_grad():
+        a, lo, hi = _exponents(w.to(dtype), k.to(dtype))
+        spread = float((hi - lo).max())
+    if not spread <= F64_MAX_SPREAD:                    # also catches NaN
+        wide = torch.float64                            # exponents of that size need its bits
+        return wkv_logscan(w.to(wide), k.to(wide), v.to(wide), u.to(wide)).to(v.dtype)
+    if dtype == torch.float32 and spread > F32_MAX_SPREAD:
+        dtype = torch.float64
+        with torch.no_grad():
+            a, lo, hi = _exponents(w.to(dtype), k.to(dtype))
+    mid = (lo + hi).mul_(0.5)
+    args = (w.to(dtype), k.to(dtype), v.to(dtype), u.to(dtype))
+    if torch.is_grad_enabled() and any(t.requires_grad for t in args):
+        y = _ClosedFormWKV.apply(*args, a, mid)
+    else:
+        y = _closed_form(a, mid, args[2], torch.exp(args[3]))[0]
+    return y.to(v.dtype)
 
 
 def _combine(a: tuple[Tensor, ...], b: tuple[Tensor, ...]) -> tuple[Tensor, ...]:
@@ -43,18 +183,12 @@ def _combine(a: tuple[Tensor, ...], b: tuple[Tensor, ...]) -> tuple[Tensor, ...]
     return m, na * ea + nb * eb, da * ea + db * eb, wa + wb
 
 
-def wkv_scan(w: Tensor, k: Tensor, v: Tensor, u: Tensor) -> Tensor:
-    """Evaluate eq:wkv over a sequence with a stable log-depth parallel scan; differentiable.
+def wkv_logscan(w: Tensor, k: Tensor, v: Tensor, u: Tensor) -> Tensor:
+    """Evaluate eq:wkv with a stable log-depth parallel scan in log space; differentiable.
 
-    Args:
-        w: Decays, (B, L, D), >= 0 (the state is multiplied by ``exp(-w_i)`` at step i).
-        k: Log key weights, (B, L, D).
-        v: Values, (B, L, D).
-        u: Bonus, (D,) or broadcastable to (B, L, D), in log units (``e^u`` multiplies the key).
-
-    Returns:
-        WKV, (B, L, D), same dtype as ``v``.
-
+    Same arguments and result as :func:`wkv_scan`; no limit on the range of keys or decays, but
+    several times slower at the model's sizes. :func:`wkv_scan` falls back to it for exponent
+    spreads that even float64 cannot hold.
     """
     length = v.shape[1]
     k = k - k.detach().amax(dim=1, keepdim=True)
