@@ -60,6 +60,9 @@ class ExpertPolicy:
     # palm, 4 cm behind the jaws' centre, stays clear of the fingertips)
     handshake_inset_m = 0.022
     handshake_gripper_ahead_m = (0.09, 0.075, 0.105)
+    # how far above the table a placed object is let go: 8 mm, else (where fingers that curl
+    # under it would meet the table; the IK's collision test refuses the lower one) 2 cm
+    place_drops_m = (0.008, 0.02)
     max_checked = 40  # of those, checked by the motion (cheap checks first; path searches are budgeted)
 
     def __init__(self) -> None:
@@ -442,8 +445,9 @@ class ExpertPolicy:
         holds = _holds(world, params.obj, ee)
         for p in spots:
             for offset, axis_local, axis_world, below in holds:
-                goal = np.r_[p, ws.table_height_m + below + 0.008]  # let it drop the last 8 mm
-                yield None, Target.axis_aligned(goal + offset, axis_local, axis_world)
+                for drop in self.place_drops_m:
+                    goal = np.r_[p, ws.table_height_m + below + drop]
+                    yield None, Target.axis_aligned(goal + offset, axis_local, axis_world)
 
     def drop_candidates(self, skill, params, world):
         """The held object upright over the open container, its bottom a little above the rim,

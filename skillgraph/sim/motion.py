@@ -663,21 +663,22 @@ class GraspMotion(MotionBehaviour):
         yield from self.wait(1.0)
 
     def _lift(self, arm: str, posture: str, key_ee: np.ndarray, q_key: np.ndarray, checks: _Checks):
-        """(the lift configuration, hand closed; problems): the highest of ``lifts_m`` reachable.
-        For a parallel gripper also the highest whose path is clear (touching the grasped object
-        allowed): on ALOHA a wrist rose into the human hand hovering over the table and the can
-        stayed 3 cm up. Gated to grippers so the humanoid's grasps stay as they were."""
+        """(the lift configuration, hand closed; problems): the highest of ``lifts_m`` reachable
+        whose path is clear (touching the grasped object allowed). On ALOHA a wrist rose into
+        the human hand hovering over the table and the can stayed 3 cm up; on the humanoid
+        ("I want Fanta", bar seeds 11 and 13) the forearm rose into the offered hand, the can
+        was not lifted, and every carry from there would have pressed further into the hand."""
         w = self.world
-        gripper = w.profile.hand_of(arm).is_gripper
         problems = ["lift pose unreachable"]
         for lift in self.lifts_m:
             q = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, lift], key_ee)], q_key)
             if q is None:
                 continue
             q = _with_posture(w, q, arm, posture)
-            if not gripper:
-                return q, []
-            problems = checks.path([_with_posture(w, q_key, arm, posture), q], touching=True)
+            # from the closed hand: a top power grasp's fingers curl under the object and
+            # meet the table, which they may leave (lift_up/coke seed 1005 was refused)
+            problems = checks.path([_with_posture(w, q_key, arm, posture), q], touching=True,
+                                   from_contact=True)
             if not problems:
                 return q, []
         return None, problems

@@ -1,5 +1,7 @@
 """The expert's choice of a spot for a hand-to-hand pass: in the taker's reach, on free table."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -34,3 +36,26 @@ def test_a_spot_on_another_object_footprint_is_not_free(world):
     # 5 cm from the can's centre the coke (6.6 cm across) would rest on it
     assert not _footprint_clear(world, "coke", fanta + [0.05, 0.0])
     assert _footprint_clear(world, "coke", np.array([2.0, 2.0]))
+
+
+def test_a_placed_object_is_let_go_8_mm_up_else_2_cm_up(world):
+    # "Give me a tissue", bar seed 8: pinched, the index fingertip reached below the tissue
+    # and met the table at every spot 8 mm up; let go 2 cm up, the pass went on
+    from types import SimpleNamespace
+
+    expert = ExpertPolicy()
+    params = SimpleNamespace(obj="tissue", arm="left", region="middle", toward=None,
+                             then=None, approach="top")
+    targets = [t for _, t in itertools.islice(
+        expert.place_candidates(skills.get("place"), params, world), 6)]
+    drops = [b.position - a.position for a, b in zip(targets[::2], targets[1::2], strict=True)]
+    for d in drops:  # each spot and hold: 8 mm up, then the same spot 2 cm up
+        assert np.allclose(d, [0.0, 0.0, 0.012], atol=1e-9)
+
+
+@pytest.mark.slow
+def test_the_tissue_whose_fingertip_met_the_table_is_passed_and_delivered():
+    from skillgraph.bench import run_one_request
+
+    r = run_one_request("Give me a tissue", 8)
+    assert r.ok, r.reason
