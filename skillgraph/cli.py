@@ -391,7 +391,8 @@ def bench_policy_cmd(
         help="A RASNet checkpoint (default: the humanoid's side_grasp).")] = None,
     frame: Annotated[str, typer.Option(
         help="sim: a rendered bar-scene frame, target grounded; random: noise, fixed box.")] = "sim",
-    threads: Annotated[Optional[int], typer.Option(help="torch threads (default: torch's).")] = None,
+    threads: Annotated[Optional[int], typer.Option(
+        help="torch threads (default: torch's; the policy's predictions run at 1).")] = None,
     model: Annotated[bool, typer.Option("--model", help="Also time the model and ablations.")] = False,
     as_json: JsonOpt = False,
 ) -> None:
@@ -404,11 +405,11 @@ def bench_policy_cmd(
         torch.set_num_threads(threads)
     if as_json:
         _print_json(benchmark.collect(repeats=repeats, calls=calls, checkpoint=checkpoint,
-                                      frame=frame))
+                                      frame=frame, threads=threads))
         return
     sections = ("inference", "wkv") + (("model",) if model else ())
     benchmark.report(out, sections=sections, repeats=repeats, calls=calls, checkpoint=checkpoint,
-                     frame=frame)
+                     frame=frame, threads=threads)
 
 
 # Demonstrations -> training -> evaluation of a learned skill (skillgraph/demos/commands.py).

@@ -8,6 +8,15 @@ offset between two pixels (a (2H-1) x (2W-1) table per head, as in Swin), which 
 the fixed feature size of the stage. The table is expanded to (heads, n, n) with ``unfold``
 rather than by indexing: indexing's backward accumulates with scattered atomic adds, whose order
 (and so the last bits of the gradient) varies from run to run, which would break bit-exact resume.
+
+Inference (eval mode with gradients off, as under ``torch.inference_mode``) takes a faster path
+that computes the same function: B does not depend on the input, so it is expanded once and
+cached (rebuilding it, an unfold and two flips of an (n, n) table, cost more than the attention
+itself at the first stage's n = 768); the scale and the bias are applied by the matrix product
+(``baddbmm``) instead of two passes over the (n, n) scores; and the output is formed channel-major
+(V A^T), so it needs no transpose copy before the output projection. The cache is keyed on the
+table's storage and version counter, so an optimiser step, ``load_state_dict`` or ``.to()``
+rebuilds it. Training, and any call with gradients on, runs the reference path below unchanged.
 """
 
 from __future__ import annotations
@@ -66,6 +75,8 @@ class GuidedSelfAttention(nn.Module):
             nn.init.trunc_normal_(self.bias_table, std=0.02)
         else:
             self.bias_table = None
+        # inference cache of position_bias(): (key, B); never saved (not a buffer)
+        self._bias_cache: tuple[tuple, Tensor] | None = None
 
     def _heads(self, x: Tensor) -> Tensor:
         b, c, h, w = x.shape
@@ -77,7 +88,28 @@ class GuidedSelfAttention(nn.Module):
             return None
         return relative_bias(self.bias_table, *self.size)
 
+    def cached_position_bias(self) -> Tensor | None:
+        """B as a contiguous (heads, n, n) tensor, built once per value of the table.
+
+        For inference only (no gradient flows to the table through it). Rebuilt when the table's
+        storage, dtype, device or version counter (bumped by every in-place update: optimiser
+        steps, ``load_state_dict``, ``copy_``) changes.
+        """
+        t = self.bias_table
+        if t is None:
+            return None
+        key = (t.data_ptr(), t._version, t.dtype, t.device)
+        if self._bias_cache is None or self._bias_cache[0] != key:
+            # A normal tensor even when called under inference_mode, so the cache can also be
+            # read later under plain no_grad.
+            with torch.inference_mode(False), torch.no_grad():
+                bias = relative_bias(t, *self.size).contiguous()
+            self._bias_cache = (key, bias)
+        return self._bias_cache[1]
+
     def forward(self, query_source: Tensor, kv_source: Tensor) -> Tensor:
+        if not self.training and not torch.is_grad_enabled():
+            return self._forward_inference(query_source, kv_source)
         b, c, h, w = kv_source.shape
         q = self._heads(self.query(query_source))
         k = self._heads(self.key(kv_source))
@@ -88,3 +120,22 @@ class GuidedSelfAttention(nn.Module):
             scores = scores + bias
         g = torch.softmax(scores, dim=-1) @ v
         return self.proj(g.transpose(2, 3).reshape(b, c, h, w))
+
+    def _forward_inference(self, query_source: Tensor, kv_source: Tensor) -> Tensor:
+        """Compute the reference path of :meth:`forward` without autograd (see the module)."""
+        b, c, h, w = kv_source.shape
+        n, bh = h * w, b * self.heads
+        d = c // self.heads
+        q = self.query(query_source).reshape(bh, d, n).transpose(1, 2)     # (B*heads, n, d)
+        k = self.key(kv_source).reshape(bh, d, n)                            # K^T, (B*heads, d, n)
+        v = self.value(kv_source).reshape(bh, d, n)                          # V^T
+        bias = self.cached_position_bias()
+        if bias is None:
+            scores = torch.bmm(q, k).mul_(self.scale)
+        else:
+            if b > 1 and self.heads > 1:   # (heads, n, n) does not broadcast to (B*heads, n, n)
+                bias = bias.repeat(b, 1, 1)
+            scores = torch.baddbmm(bias, q, k, alpha=self.scale)   # scale * Q K^T + B
+        attn = torch.softmax(scores, dim=-1)
+        g = torch.bmm(v, attn.transpose(1, 2))                     # (A V)^T, (B*heads, d, n)
+        return self.proj(g.reshape(b, c, h, w))

@@ -10,6 +10,14 @@ training time it implies for 40 demonstrations. The functions being compared are
 round-robin, so load from other processes falls on all of them alike; the minimum over the
 repeats (the least disturbed) and the median are shown. ``skillgraph bench policy`` prints (1)
 and (2).
+
+Section (1) runs every row with the policy's inference thread count (``RASNetPolicy.threads``,
+1 by default, see ``skillgraph.policy.policy.INFERENCE_THREADS``); ``--threads N`` sets it, and
+torch's, to N. Measured on the 2-core development machine (AMD EPYC, torch 2.13, another
+process's simulations running beside it, load average ~2-3), the humanoid side_grasp checkpoint
+at 4x96x128, 1 thread, best of 100 calls: the network 13-15 ms (23-28 ms before the inference
+fast paths of attention.py, spiking.py and layers.py), predict() 17-18 ms (28-31 ms), i.e.
+~55-60 Hz, short of the 100 Hz goal.
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ from rich.table import Table
 
 from skillgraph.policy.configuration_rasnet import RASNetConfig
 from skillgraph.policy.modeling_rasnet import RASNet, count_parameters, rasnet_loss
+from skillgraph.policy.policy import torch_threads
 from skillgraph.policy.wkv import wkv_loop, wkv_scan
 
 
@@ -171,7 +180,7 @@ def _centre_box(shape: tuple[int, int]) -> np.ndarray:
 
 
 def inference_rows(checkpoint: str | Path | None = None, calls: int = 200,
-                   warmup: int = 20, frame: str = "sim") -> dict:
+                   warmup: int = 20, frame: str = "sim", threads: int | None = None) -> dict:
     """Time batch-1 prediction with ``checkpoint`` and the ResNet-18 baseline, round-robin.
 
     Args:
@@ -181,6 +190,8 @@ def inference_rows(checkpoint: str | Path | None = None, calls: int = 200,
         frame: ``sim``: a rendered head-camera frame of the bar scene with its target grounded by
             the checkpoint's planner (as ``skillgraph run --policy rasnet`` does); ``random``:
             random pixels at the robot's camera size (640x480) and a fixed box (no simulator).
+        threads: torch threads for every row (default: the policy's, ``RASNetPolicy.threads``,
+            as predict() uses them).
 
     Returns:
         ``{"checkpoint", "frame", "input", "rows": [{"name", "what", "median_s", "min_s",
@@ -192,6 +203,8 @@ def inference_rows(checkpoint: str | Path | None = None, calls: int = 200,
 
     checkpoint = checkpoint or default_checkpoint()
     policy = load_checkpoint(checkpoint)
+    if threads is not None:
+        policy.threads = threads
     cfg = policy.meta.model
     context: dict[str, float] = {}
     if frame == "sim":
@@ -211,12 +224,16 @@ def inference_rows(checkpoint: str | Path | None = None, calls: int = 200,
     a_in = policy.predict_a_in(rgb[None], regions)[0]
 
     def net(m):
-        with torch.inference_mode():
+        with torch.inference_mode(), torch_threads(policy.threads):
             m(x)
 
     def resnet_path():
-        with torch.inference_mode():
+        with torch_threads(policy.threads), torch.inference_mode():
             resnet(policy.preprocess(rgb[None], regions)).double().numpy()
+
+    def preprocess():
+        with torch_threads(policy.threads):
+            policy.preprocess(rgb[None], regions)
 
     h, w = rgb.shape[:2]
     shape = "x".join(map(str, x.shape[1:]))
@@ -226,7 +243,7 @@ def inference_rows(checkpoint: str | Path | None = None, calls: int = 200,
         "resnet_path": (resnet_path, "ResNet-18, same preprocessing", None),
         "rasnet": (lambda: net(model), f"RASNet network, {shape}", "resnet"),
         "resnet": (lambda: net(resnet), f"ResNet-18 network, {shape}", None),
-        "preprocess": (lambda: policy.preprocess(rgb[None], regions),
+        "preprocess": (preprocess,
                        f"preprocessing, {w}x{h} -> {shape}", None),
         "gmm": (lambda: gmm.refine(a_in, mode), f"GMM refinement ({mode})", None),
     }
@@ -234,6 +251,7 @@ def inference_rows(checkpoint: str | Path | None = None, calls: int = 200,
     rows = [{"name": k, "what": what, "median_s": statistics.median(times[k]),
              "min_s": min(times[k]), "baseline": base} for k, (_, what, base) in fns.items()]
     return {"checkpoint": str(checkpoint), "frame": frame, "input": shape,
+            "threads": policy.threads or torch.get_num_threads(),
             "params": {"rasnet": count_parameters(model), "resnet18": count_parameters(resnet)},
             "calls": calls, "rows": rows, "context": context}
 
@@ -243,7 +261,8 @@ def inference_table(result: dict) -> Table:
     p = result["params"]
     table = Table(title=f"batch-1 inference: {Path(result['checkpoint']).name} "
                         f"({p['rasnet'] / 1e6:.2f} M params) vs ResNet-18 "
-                        f"({p['resnet18'] / 1e6:.2f} M), {result['calls']} calls each")
+                        f"({p['resnet18'] / 1e6:.2f} M), {result['calls']} calls each, "
+                        f"{result['threads']} torch thread(s)")
     for col in ("", "Hz median", "Hz best", "ms median", "ratio"):
         table.add_column(col, justify="right", no_wrap=not col)
     for r in result["rows"]:
@@ -309,11 +328,14 @@ def bench_model(repeats: int, batch: int) -> tuple[Table, float]:
 
 def collect(*, sections: tuple[str, ...] = ("inference", "wkv"), repeats: int = 5,
             batch: int = 8, calls: int = 200, checkpoint: str | Path | None = None,
-            frame: str = "sim") -> dict:
-    """Run the ``inference`` and ``wkv`` sections; JSON-ready results."""
+            frame: str = "sim", threads: int | None = None) -> dict:
+    """Run the ``inference`` and ``wkv`` sections; JSON-ready results.
+
+    ``threads``: torch threads of the inference rows (default: the policy's).
+    """
     data: dict = {"machine": machine(), "threads": torch.get_num_threads()}
     if "inference" in sections:
-        data["inference"] = inference_rows(checkpoint, calls, frame=frame)
+        data["inference"] = inference_rows(checkpoint, calls, frame=frame, threads=threads)
     if "wkv" in sections:
         data["wkv"] = wkv_rows(repeats, batch)
     return data
@@ -321,11 +343,15 @@ def collect(*, sections: tuple[str, ...] = ("inference", "wkv"), repeats: int = 
 
 def report(console: Console, *, sections: tuple[str, ...] = ("inference", "wkv", "model"),
            repeats: int = 5, batch: int = 8, calls: int = 200,
-           checkpoint: str | Path | None = None, frame: str = "sim") -> None:
-    """Print the chosen sections (``inference``, ``wkv``, ``model``) to ``console``."""
+           checkpoint: str | Path | None = None, frame: str = "sim",
+           threads: int | None = None) -> None:
+    """Print the chosen sections (``inference``, ``wkv``, ``model``) to ``console``.
+
+    ``threads``: torch threads of the inference rows (default: the policy's).
+    """
     console.print(machine())
     if "inference" in sections:
-        result = inference_rows(checkpoint, calls, frame=frame)
+        result = inference_rows(checkpoint, calls, frame=frame, threads=threads)
         console.print(inference_table(result))
         console.print(inference_note(result))
     if "wkv" in sections:
@@ -345,14 +371,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--calls", type=int, default=200, help="timed batch-1 inference calls")
     p.add_argument("--checkpoint", default=None, help="default: the humanoid's side grasp")
     p.add_argument("--frame", choices=("sim", "random"), default="sim")
-    p.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch threads (default: torch's; the inference rows: the policy's, 1)")
     p.add_argument("--only", nargs="+", choices=("inference", "wkv", "model"),
                    default=("inference", "wkv", "model"))
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     report(Console(), sections=tuple(args.only), repeats=args.repeats, batch=args.batch,
-           calls=args.calls, checkpoint=args.checkpoint, frame=args.frame)
+           calls=args.calls, checkpoint=args.checkpoint, frame=args.frame,
+           threads=args.threads)
 
 
 if __name__ == "__main__":

@@ -113,5 +113,5 @@ class SpikingDenseBranch(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         fk = self.dense(x)
-        spiking = self.neuron(fk).rate if self.neuron is not None else fk
+        spiking = self.neuron.rate(fk) if self.neuron is not None else fk
         return self.gram(fk) + spiking

@@ -90,4 +90,11 @@ class Stem(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         """(B, 3, H, W) normalised image -> F_0 (B, C, H/4, W/4)."""
-        return self.pool(self.act(self.bn(self.conv(x))))
+        y = self.act(self.bn(self.conv(x)))
+        if not self.training and not torch.is_grad_enabled():
+            # Inference: torch's CPU max-pool is about 3x faster on a channels-last map than on
+            # an NCHW one (which goes through max_pool2d_with_indices); a max is exact, so the
+            # result is the same, returned in the usual layout.
+            y = y.contiguous(memory_format=torch.channels_last)
+            return self.pool(y).contiguous()
+        return self.pool(y)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import NamedTuple
 
@@ -21,6 +23,27 @@ from skillgraph.policy.errors import PolicyInputError
 from skillgraph.policy.gmm import ActionGMM
 from skillgraph.policy.metadata import CheckpointMeta, InputContract
 from skillgraph.policy.modeling_rasnet import RASNet
+
+# torch threads for predict() / predict_a_in() (preprocessing and network). Batch-1 inference
+# is a chain of some thousand small ops; splitting each over two threads gains ~10 % on an idle
+# 2-core machine, and when another process keeps a core busy (a simulation beside the policy)
+# every op waits for its descheduled half, several times slower than one thread. None: leave
+# torch's setting (torch.set_num_threads) as it is.
+INFERENCE_THREADS: int | None = 1
+
+
+@contextmanager
+def torch_threads(n: int | None) -> Iterator[None]:
+    """Run the block with ``n`` torch intra-op threads (None: unchanged), then restore them."""
+    before = torch.get_num_threads()
+    if n is None or n == before:
+        yield
+        return
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 class Prediction(NamedTuple):
@@ -49,13 +72,17 @@ class RASNetPolicy:
         model: The network (put in eval mode here).
         gmm: The fitted action GMM.
         meta: The checkpoint metadata (input contract, joint names, normalisation...).
+        threads: torch threads for preprocessing and network (see ``INFERENCE_THREADS``, the
+            default: 1); None keeps torch's setting. Settable later as ``policy.threads``.
 
     """
 
-    def __init__(self, model: RASNet, gmm: ActionGMM, meta: CheckpointMeta):
+    def __init__(self, model: RASNet, gmm: ActionGMM, meta: CheckpointMeta, *,
+                 threads: int | None = INFERENCE_THREADS):
         self.model = model.eval()
         self.gmm = gmm
         self.meta = meta
+        self.threads = threads
         self._mean = np.asarray(meta.target.mean, dtype=np.float64)
         self._std = np.asarray(meta.target.std, dtype=np.float64)
 
@@ -130,7 +157,9 @@ class RASNetPolicy:
     def predict_a_in(self, frames: np.ndarray, regions: np.ndarray | None = None) -> np.ndarray:
         """Predict a_in for a batch, (N, H, W, 3) uint8 -> (N, D) radians, without the GMM."""
         check_frames(frames)
-        with torch.inference_mode():
+        # The preprocessing's torch ops too: at two threads under load its few small ops were
+        # measured at ~30 ms (each waits for the descheduled second thread), at one 0.1 ms.
+        with torch_threads(self.threads), torch.inference_mode():
             out = self.model(self.preprocess(frames, regions)).double().numpy()
         return out * self._std + self._mean
 

@@ -17,6 +17,11 @@ Choices where the paper is loose:
   to T groups of m, the second 1x1 conv (shared over t) maps m -> m, and E averages over the
   channels. So tau is adaptive per timestep and per pixel (the paper: "a dynamically adjustable
   decay at each timestep"), shared by the channels. ``tau = tau_min + softplus(.)`` keeps it > 0.
+
+At inference only the firing rate is needed: :func:`lif_rate` runs the same recurrence without
+autograd, counting spikes in place of stacking them. The T steps themselves cannot be run in
+parallel (whether a neuron fires at step t depends on whether it fired before), but T is small
+(4) and each step is now three in-place passes over the map.
 """
 
 from __future__ import annotations
@@ -88,6 +93,31 @@ def lif(current: Tensor, decay: Tensor, threshold: float = 1.0, reset: float = 0
     return torch.stack(out)
 
 
+def lif_rate(current: Tensor, decay: Tensor, threshold: float = 1.0,
+             reset: float = 0.0) -> Tensor:
+    """Return the firing rate ``lif(current, decay, ...).mean(0)`` without autograd (inference).
+
+    ``current`` (...) is the input at every one of the T = ``len(decay)`` steps (direct encoding)
+    and ``decay`` (T, ...) broadcastable to it. The same values as :func:`lif`: ``v - u_th >= 0``
+    is ``v >= u_th`` in IEEE arithmetic, the reset is the same product ``v d (1 - s)`` (plus
+    ``V_reset s``, skipped when V_reset = 0, where it adds zero), and a sum of 0/1 values is exact
+    (``mean`` is the sum divided by T, as here). The spikes are kept as floats: on CPU the
+    float multiply-adds are about three times faster than ``masked_fill_`` and bool arithmetic.
+    """
+    steps = decay.shape[0]
+    v = current.clone()                        # V_1 = H_0 + X, H_0 = 0
+    count = None
+    for t in range(steps):
+        fired = (v >= threshold).to(current.dtype)                 # S_t
+        count = fired.clone() if count is None else count.add_(fired)
+        if t + 1 < steps:                      # H_t, then V_{t+1} = H_t + X
+            v.mul_(decay[t]).mul_(1.0 - fired)
+            if reset != 0.0:
+                v.add_(fired, alpha=reset)
+            v.add_(current)
+    return count.div_(steps)
+
+
 class SpikeResult(NamedTuple):
     """Output of :class:`AdaptiveSpikeNeuron`.
 
@@ -131,6 +161,13 @@ class AdaptiveSpikeNeuron(nn.Module):
         z = self.tau_mix(z).mean(dim=1, keepdim=True)                           # E over channels
         z = z.reshape(b, self.timesteps, 1, h, w).transpose(0, 1)
         return self.tau_min + F.softplus(z)
+
+    def rate(self, x: Tensor) -> Tensor:
+        """A(F_k), the firing rate (B, C, H, W): ``forward(x).rate``, faster at inference."""
+        if self.training or torch.is_grad_enabled():
+            return self(x).rate
+        decay = torch.exp(-1.0 / self.time_constant(x))
+        return lif_rate(x, decay, self.threshold, self.reset)
 
     def forward(self, x: Tensor) -> SpikeResult:
         tau = self.time_constant(x)
