@@ -61,7 +61,7 @@ class ExpertPolicy:
     handshake_inset_m = 0.022
     handshake_gripper_ahead_m = (0.09, 0.075, 0.105)
     # how far above the table a placed object is let go: 8 mm, else (where fingers that curl
-    # under it would meet the table; the IK's collision test refuses the lower one) 2 cm
+    # under it meet the table at every spot; the IK's collision test refuses those) 2 cm
     place_drops_m = (0.008, 0.02)
     max_checked = 40  # of those, checked by the motion (cheap checks first; path searches are budgeted)
 
@@ -443,9 +443,9 @@ class ExpertPolicy:
                 world, then, params.toward, params.obj, p, free=(params.arm,))]
             spots = good + [p for p in spots if not any(p is g for g in good)]
         holds = _holds(world, params.obj, ee)
-        for p in spots:
-            for offset, axis_local, axis_world, below in holds:
-                for drop in self.place_drops_m:
+        for drop in self.place_drops_m:  # every spot low first: checked poses are budgeted
+            for p in spots:
+                for offset, axis_local, axis_world, below in holds:
                     goal = np.r_[p, ws.table_height_m + below + drop]
                     yield None, Target.axis_aligned(goal + offset, axis_local, axis_world)
 

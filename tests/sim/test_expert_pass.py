@@ -1,7 +1,5 @@
 """The expert's choice of a spot for a hand-to-hand pass: in the taker's reach, on free table."""
 
-import itertools
-
 import numpy as np
 import pytest
 
@@ -40,17 +38,17 @@ def test_a_spot_on_another_object_footprint_is_not_free(world):
 
 def test_a_placed_object_is_let_go_8_mm_up_else_2_cm_up(world):
     # "Give me a tissue", bar seed 8: pinched, the index fingertip reached below the tissue
-    # and met the table at every spot 8 mm up; let go 2 cm up, the pass went on
+    # and met the table at every spot 8 mm up; let go 2 cm up, the pass went on. Every spot
+    # is offered low first (the checked poses are budgeted), then each again 2 cm up.
     from types import SimpleNamespace
 
     expert = ExpertPolicy()
     params = SimpleNamespace(obj="tissue", arm="left", region="middle", toward=None,
                              then=None, approach="top")
-    targets = [t for _, t in itertools.islice(
-        expert.place_candidates(skills.get("place"), params, world), 6)]
-    drops = [b.position - a.position for a, b in zip(targets[::2], targets[1::2], strict=True)]
-    for d in drops:  # each spot and hold: 8 mm up, then the same spot 2 cm up
-        assert np.allclose(d, [0.0, 0.0, 0.012], atol=1e-9)
+    targets = [t.position for _, t in expert.place_candidates(skills.get("place"), params, world)]
+    assert len(targets) % 2 == 0 and targets
+    low, high = targets[:len(targets) // 2], targets[len(targets) // 2:]
+    assert np.allclose(np.array(high) - np.array(low), [0.0, 0.0, 0.012], atol=1e-9)
 
 
 @pytest.mark.slow
