@@ -553,11 +553,13 @@ def _upright_target(position: np.ndarray, key_ee: np.ndarray):
 
 class GraspMotion(MotionBehaviour):
     """Reach a pre-grasp pose 4.5-8 cm back along the palm normal, open the hand to the skill's
-    pre-shape, move in, close to the skill's posture, lift 12 cm (8 cm where 12 is out of reach)
-    and hold for a second."""
+    pre-shape, move in, close to the skill's posture, lift 12 cm (8 or 6 cm where 12 is out of
+    reach or not clear) and hold for a second."""
 
     approaches_m = (0.08, 0.06, 0.045)  # pre-grasp distance back along the palm normal
-    lifts_m = (0.12, 0.08)
+    # the highest clear one: 6 cm still counts as lifted (5 cm) where the forearm would rise
+    # into the offered hand higher up ("Give me a tissue" seed 18, "I want Sprite" seed 6)
+    lifts_m = (0.12, 0.08, 0.06)
     clearances_m = (0.06, 0.12, 0.2)  # the roadmap's nodes above the pre-grasp pose
 
     def run(self):

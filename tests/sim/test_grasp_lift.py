@@ -63,9 +63,29 @@ def test_a_lift_into_something_above_the_hand_is_refused(world):
     assert any("shelf" in p for p in problems), problems
 
 
+def test_under_something_low_the_hand_lifts_6_cm_rather_than_not_at_all(world):
+    # "Give me a tissue" seed 18: the 12 and 8 cm lifts raised the forearm into the offered
+    # hand at every good pinch; the grasp taken instead did not hold
+    _, key_ee = _lift(world)
+    slab = Obstacle.box("shelf", (0.3, 0.3, 0.02), key_ee[:3, 3] + [0.0, 0.0, 0.145])
+    (q, problems), _ = _lift(world, extra=[slab])
+    assert problems == []
+    rise = world.model.frame_pose(q, world.profile.arms["right"].ee_frame)[2, 3] - key_ee[2, 3]
+    assert rise == pytest.approx(motion.GraspMotion.lifts_m[-1], abs=2e-3)
+    assert rise >= 0.05  # still a lift by the benchmark's measure
+
+
 @pytest.mark.slow
 def test_the_fanta_whose_lift_met_the_offered_hand_is_delivered():
     from skillgraph.bench import run_one_request
 
     r = run_one_request("I want Fanta", 11)
+    assert r.ok, r.reason
+
+
+@pytest.mark.slow
+def test_the_tissue_pinched_under_the_offered_hand_is_lifted_6_cm_and_delivered():
+    from skillgraph.bench import run_one_request
+
+    r = run_one_request("Give me a tissue", 18)
     assert r.ok, r.reason
