@@ -234,7 +234,7 @@ class _Checks:
         return self.path([q], touching)
 
     def path(self, qs: list[np.ndarray], touching: bool = False,
-             from_contact: bool = False, margin: bool = False) -> list[str]:
+             from_contact: bool = False, margin: bool = False, graze_m: float = 0.0) -> list[str]:
         """Violations along the straight joint-space segments through ``qs``.
 
         Args:
@@ -244,6 +244,7 @@ class _Checks:
                 free to move away from it, not further into it: on humanoid seed 1005 a carry
                 pressed on into the hand, which stopped the shoulder 0.86 rad behind its
                 command until it slipped past and threw the can).
+            graze_m: with ``from_contact``, new contacts at most this deep are let pass.
         """
         from skillgraph.kinematics.feasibility import check_path
 
@@ -260,6 +261,8 @@ class _Checks:
                 # a contact that cleared is an obstacle again; one may not deepen meanwhile
                 allowed = {key: d for key, d in allowed.items() if key in hits}
                 for key, c in hits.items():
+                    if c.depth_m <= graze_m:
+                        continue
                     if key not in allowed or c.depth_m > allowed[key] + self.deepening_m:
                         out.append(f"{c.link} hits {c.other} ({c.depth_m * 1000:.1f} mm deep) "
                                    f"at path s={k + j / n:.2f}")
@@ -560,6 +563,10 @@ class GraspMotion(MotionBehaviour):
     # the highest clear one: 6 cm still counts as lifted (5 cm) where the forearm would rise
     # into the offered hand higher up ("Give me a tissue" seed 18, "I want Sprite" seed 6)
     lifts_m = (0.12, 0.08, 0.06)
+    # a lift may brush something this far into its collision model (boxes round objects,
+    # primitives round the human hand): lift_up/coke seed 1005's forearm passed 0.6 mm into
+    # the hand's; the Fanta lifts the check is for went 6.6 mm in
+    lift_graze_m = 0.001
     clearances_m = (0.06, 0.12, 0.2)  # the roadmap's nodes above the pre-grasp pose
 
     def run(self):
@@ -680,7 +687,7 @@ class GraspMotion(MotionBehaviour):
             # from the closed hand: a top power grasp's fingers curl under the object and
             # meet the table, which they may leave (lift_up/coke seed 1005 was refused)
             problems = checks.path([_with_posture(w, q_key, arm, posture), q], touching=True,
-                                   from_contact=True)
+                                   from_contact=True, graze_m=self.lift_graze_m)
             if not problems:
                 return q, []
         return None, problems

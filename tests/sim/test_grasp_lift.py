@@ -75,6 +75,20 @@ def test_under_something_low_the_hand_lifts_6_cm_rather_than_not_at_all(world):
     assert rise >= 0.05  # still a lift by the benchmark's measure
 
 
+def test_a_lift_may_brush_a_collision_model_by_under_a_millimetre(world, monkeypatch):
+    # lift_up/coke seed 1005: the forearm passed 0.6 mm into the human hand's primitives
+    _, key_ee = _lift(world)
+    slab = Obstacle.box("shelf", (0.3, 0.3, 0.02), key_ee[:3, 3] + [0.0, 0.0, 0.1842])
+    rises = []
+    for graze in (motion.GraspMotion.lift_graze_m, 0.0):
+        monkeypatch.setattr(motion.GraspMotion, "lift_graze_m", graze)
+        (q, problems), _ = _lift(world, extra=[slab])
+        assert problems == []
+        rises.append(world.model.frame_pose(q, world.profile.arms["right"].ee_frame)[2, 3]
+                     - key_ee[2, 3])
+    assert rises == pytest.approx([0.12, 0.08], abs=2e-3)  # brushed by 12 cm, else only 8
+
+
 @pytest.mark.slow
 def test_the_fanta_whose_lift_met_the_offered_hand_is_delivered():
     from skillgraph.bench import run_one_request
