@@ -261,7 +261,7 @@ class _Checks:
                 # a contact that cleared is an obstacle again; one may not deepen meanwhile
                 allowed = {key: d for key, d in allowed.items() if key in hits}
                 for key, c in hits.items():
-                    if c.depth_m <= graze_m:
+                    if graze_m > 0.0 and c.depth_m <= graze_m:  # (a touch reads 0 mm deep)
                         continue
                     if key not in allowed or c.depth_m > allowed[key] + self.deepening_m:
                         out.append(f"{c.link} hits {c.other} ({c.depth_m * 1000:.1f} mm deep) "
