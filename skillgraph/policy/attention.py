@@ -25,6 +25,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from skillgraph.policy.layers import inference_path
+
 
 def relative_bias(table: Tensor, height: int, width: int) -> Tensor:
     """Expand a (heads, 2H-1, 2W-1) table to B (heads, n, n), B[i, j] = table[dy_ij, dx_ij].
@@ -108,7 +110,7 @@ class GuidedSelfAttention(nn.Module):
         return self._bias_cache[1]
 
     def forward(self, query_source: Tensor, kv_source: Tensor) -> Tensor:
-        if not self.training and not torch.is_grad_enabled():
+        if inference_path(self):
             return self._forward_inference(query_source, kv_source)
         b, c, h, w = kv_source.shape
         q = self._heads(self.query(query_source))

@@ -7,6 +7,15 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 
+def inference_path(module: nn.Module) -> bool:
+    """Whether ``module`` may take its inference-only fast path: eval mode, gradients off.
+
+    Those paths compute the same function as the reference one training runs, without autograd
+    (attention's cached bias, the spike neuron's direct rate, the stem's channels-last pool).
+    """
+    return not module.training and not torch.is_grad_enabled()
+
+
 class SquaredReLU(nn.Module):
     """SReLU(x) = max(x, 0)^2."""
 
@@ -91,7 +100,7 @@ class Stem(nn.Module):
     def forward(self, x: Tensor) -> Tensor:
         """(B, 3, H, W) normalised image -> F_0 (B, C, H/4, W/4)."""
         y = self.act(self.bn(self.conv(x)))
-        if not self.training and not torch.is_grad_enabled():
+        if inference_path(self):
             # Inference: torch's CPU max-pool is about 3x faster on a channels-last map than on
             # an NCHW one (which goes through max_pool2d_with_indices); a max is exact, so the
             # result is the same, returned in the usual layout.

@@ -33,6 +33,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from skillgraph.policy.layers import inference_path
+
 
 class SpikeFunction(torch.autograd.Function):
     """Heaviside forward, surrogate-gradient backward.
@@ -164,7 +166,7 @@ class AdaptiveSpikeNeuron(nn.Module):
 
     def rate(self, x: Tensor) -> Tensor:
         """A(F_k), the firing rate (B, C, H, W): ``forward(x).rate``, faster at inference."""
-        if self.training or torch.is_grad_enabled():
+        if not inference_path(self):
             return self(x).rate
         decay = torch.exp(-1.0 / self.time_constant(x))
         return lif_rate(x, decay, self.threshold, self.reset)

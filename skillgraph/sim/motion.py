@@ -685,7 +685,8 @@ class GraspMotion(MotionBehaviour):
                 continue
             q = _with_posture(w, q, arm, posture)
             # from the closed hand: a top power grasp's fingers curl under the object and
-            # meet the table, which they may leave (lift_up/coke seed 1005 was refused)
+            # meet the table, which they may leave (lift_up/fanta side-blocked seed 1009 was
+            # refused without it)
             problems = checks.path([_with_posture(w, q_key, arm, posture), q], touching=True,
                                    from_contact=True, graze_m=self.lift_graze_m)
             if not problems:
