@@ -14,10 +14,12 @@ and (2).
 Section (1) runs every row with the policy's inference thread count (``RASNetPolicy.threads``,
 1 by default, see ``skillgraph.policy.policy.INFERENCE_THREADS``); ``--threads N`` sets it, and
 torch's, to N. Measured on the 2-core development machine (AMD EPYC, torch 2.13, another
-process's simulations running beside it, load average ~2-3), the humanoid side_grasp checkpoint
-at 4x96x128, 1 thread, best of 100 calls: the network 13-15 ms (23-28 ms before the inference
-fast paths of attention.py, spiking.py and layers.py), predict() 17-18 ms (28-31 ms), i.e.
-~55-60 Hz, short of the 100 Hz goal.
+process's simulations running beside it, load average 2.4-3.6), the humanoid side_grasp
+checkpoint at 4x96x128, 1 thread, best of 60 calls: the network 9-9.5 ms with the inference form
+of :mod:`skillgraph.policy.inference` (13-15 ms with only the module fast paths of attention.py,
+spiking.py and layers.py, 23-28 ms before those), predict() 9.7-10.2 ms, i.e. 98-103 Hz on the
+steadier runs (75-86 Hz on the noisiest; 55-69 Hz before the inference form), 1.2-1.53x the
+ResNet-18 row (0.86-1.05x before).
 """
 
 from __future__ import annotations

@@ -162,6 +162,32 @@ def region_map(box=None, mask=None, kind: str = "mask", shape: tuple[int, int] |
     return out
 
 
+def box_region_resized(box, shape: tuple[int, int], width: int, height: int
+                       ) -> np.ndarray | None:
+    """Return the contract-size channel of a filled box without its full-size map, or None.
+
+    Equal, bit for bit, to ``resize_regions(region_map(box, None, "box", shape)[None], width,
+    height)[0]`` when the frame (``shape``, H x W) is an integer multiple of the contract in
+    each direction: OpenCV's INTER_AREA is then a plain mean over the blocks, i.e. the count of
+    box pixels in each block (from the box's overlap with the block's rows and columns) times
+    float32(1 / block area), which is what it computes. None otherwise (use the map). Saves
+    building and resizing an (H, W) float map per prediction (~0.2-0.4 ms at 640 x 480).
+    """
+    h, w = shape
+    if h < height or w < width or h % height or w % width:
+        return None
+    fy, fx = h // height, w // width
+    x1, y1, x2, y2 = (max(0, int(round(v))) for v in box)          # as region_map rasterises
+    x2, y2 = min(x2, w), min(y2, h)
+    starts_y, starts_x = np.arange(height) * fy, np.arange(width) * fx
+    rows = np.clip(np.minimum(starts_y + fy, y2) - np.maximum(starts_y, y1), 0, None)
+    cols = np.clip(np.minimum(starts_x + fx, x2) - np.maximum(starts_x, x1), 0, None)
+    count = (rows[:, None] * cols[None, :]).astype(np.float32)
+    if (fy, fx) == (1, 1):
+        return count                            # resize_regions returns the map as it is
+    return np.clip(count * np.float32(1.0 / (fx * fy)), 0.0, 1.0)
+
+
 def frames_to_tensor(frames: np.ndarray) -> Tensor:
     """(N, H, W, 3) uint8 -> (N, 3, H, W) float32 in [0, 1]."""
     return torch.from_numpy(np.ascontiguousarray(frames)).permute(0, 3, 1, 2).float() / 255.0

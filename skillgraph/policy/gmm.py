@@ -146,11 +146,28 @@ class ActionGMM:
 
     def mahalanobis(self, a: np.ndarray) -> np.ndarray:
         """l_k of (D,) -> (1, K) or (N, D) -> (N, K), via the precision Cholesky factors."""
+        return np.sqrt(self._squared_mahalanobis(self._points(a)))
+
+    def _squared_mahalanobis(self, x: np.ndarray) -> np.ndarray:
+        """l_k^2 of checked points (N, D) -> (N, K)."""
         m = self._fitted()
-        x = self._points(a)
         diff = x[:, None, :] - m.means_[None]                       # (N, K, D)
         y = np.einsum("nkd,kde->nke", diff, m.precisions_cholesky_)  # Sigma^-1 = P P^T
-        return np.sqrt(np.square(y).sum(axis=-1))
+        return np.square(y).sum(axis=-1)
+
+    def _log_likelihood_from(self, squared: np.ndarray) -> float:
+        """Return log P(a) of one point from its l_k^2 (K,): :meth:`log_likelihood`, unchecked.
+
+        scikit-learn's formula for full covariances, log sum_k alpha_k N(a | mu_k, Sigma_k) =
+        logsumexp_k(log alpha_k - (D log 2 pi + l_k^2) / 2 + log det P_k), from the distances
+        :meth:`refine` has already computed (score_samples' input validation alone takes
+        ~0.15 ms, most of a refinement).
+        """
+        m = self._fitted()
+        log_det = np.log(np.diagonal(m.precisions_cholesky_, axis1=1, axis2=2)).sum(axis=1)
+        z = np.log(m.weights_) - 0.5 * (self.dim * np.log(2 * np.pi) + squared) + log_det
+        top = z.max()
+        return float(top + np.log(np.exp(z - top).sum()))
 
     # ------------------------------------------------------------------ refinement
     def refine(self, a_in: np.ndarray, mode: str | None = None) -> Refinement:
@@ -161,10 +178,12 @@ class ActionGMM:
 
         """
         mode = mode or self.config.mode
-        a = self._points(a_in)[0]
-        dist = self.mahalanobis(a)[0]
+        x = self._points(a_in)
+        a = x[0]
+        squared = self._squared_mahalanobis(x)[0]
+        dist = np.sqrt(squared)
         k = int(np.argmin(dist))
-        ll = float(self.log_likelihood(a)[0])
+        ll = self._log_likelihood_from(squared)
         mu = self.means[k].copy()
         if mode == "snap":
             a_star = mu

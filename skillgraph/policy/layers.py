@@ -11,7 +11,8 @@ def inference_path(module: nn.Module) -> bool:
     """Whether ``module`` may take its inference-only fast path: eval mode, gradients off.
 
     Those paths compute the same function as the reference one training runs, without autograd
-    (attention's cached bias, the spike neuron's direct rate, the stem's channels-last pool).
+    (attention's cached bias, the spike neuron's direct rate, the stem's channels-last pool, and
+    for a whole float32 CPU network ``RASNet.inference_form()``: :mod:`~.policy.inference`).
     """
     return not module.training and not torch.is_grad_enabled()
 

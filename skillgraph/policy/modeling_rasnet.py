@@ -37,7 +37,8 @@ from torch import Tensor, nn
 from skillgraph.policy.attention import GuidedSelfAttention
 from skillgraph.policy.configuration_rasnet import NUM_STAGES, RASNetConfig
 from skillgraph.policy.dense import SpikingDenseBranch
-from skillgraph.policy.layers import Stem, make_norm
+from skillgraph.policy.inference import InferenceRASNet
+from skillgraph.policy.layers import Stem, inference_path, make_norm
 from skillgraph.policy.mixing import ChannelMix, SpatialMix
 
 
@@ -156,14 +157,7 @@ class ActionHead(nn.Module):
 
         ``extra`` (B, E): features given to the linear layer as they are (not dropped out).
         """
-        z = self.conv(f)
-        if self.pool == "flatten":
-            z = z.flatten(1)
-        elif self.pool == "mean":
-            z = z.mean(dim=(2, 3))
-        else:
-            attn = torch.softmax(z.flatten(2) * torch.exp(-self.log_temperature), dim=-1)
-            z = (attn @ self.grid).flatten(1)                   # (B, K, 2) -> (B, 2K)
+        z = self.pool_features(self.conv(f))
         z = z if extra is None else torch.cat([z, extra], dim=1)
         if self.norm is not None:   # standardise first: dropout must not skew the statistics
             z = self.norm(z)
@@ -171,6 +165,15 @@ class ActionHead(nn.Module):
         z = torch.cat([self.dropout(z[:, :k]), z[:, k:]], dim=1) if extra is not None \
             else self.dropout(z)
         return self.linear(z)
+
+    def pool_features(self, z: Tensor) -> Tensor:
+        """Pool the conv's output (B, K, h, w) to the features (B, self.features)."""
+        if self.pool == "flatten":
+            return z.flatten(1)
+        if self.pool == "mean":
+            return z.mean(dim=(2, 3))
+        attn = torch.softmax(z.flatten(2) * torch.exp(-self.log_temperature), dim=-1)
+        return (attn @ self.grid).flatten(1)                   # (B, K, 2) -> (B, 2K)
 
 
 class StageFeatures(NamedTuple):
@@ -230,14 +233,20 @@ class RASNet(nn.Module):
             xs = torch.linspace(-1.0, 1.0, w)[None, :].expand(h, w).reshape(-1)
             self.register_buffer("input_grid", torch.stack([xs, ys], dim=1).contiguous(),
                                  persistent=False)                              # (HW, 2)
+        # inference_form()'s cache: (tensors, their key, InferenceRASNet); never saved
+        self._inference: tuple[list, list, InferenceRASNet] | None = None
 
-    def forward_features(self, x: Tensor) -> StageFeatures:
-        """Input (B, config.input_channels, H, W) -> F_0..F_3."""
+    def check_input(self, x: Tensor) -> None:
+        """Raise ValueError unless ``x`` is (B, config.input_channels, H, W)."""
         c = self.config.input_channels
         if x.ndim != 4 or x.shape[1] != c:
             raise ValueError(f"RASNet takes (B, {c}, H, W) input (RGB"
                              + (f" + the {self.config.target_channel} target channel"
                                 if c > 3 else "") + f"); got {tuple(x.shape)}")
+
+    def forward_features(self, x: Tensor) -> StageFeatures:
+        """Input (B, config.input_channels, H, W) -> F_0..F_3."""
+        self.check_input(x)
         if self.coords is not None:
             x = torch.cat([x, self.coords.expand(x.shape[0], -1, -1, -1)], dim=1)
         f0 = self.stem(x)
@@ -249,6 +258,12 @@ class RASNet(nn.Module):
     def forward_head(self, feats: StageFeatures, target: Tensor | None = None) -> Tensor:
         """F_1..F_3 (and, with ``head_target``, the input's target channel) -> a_in."""
         fused = self.fusion(feats.f1, feats.f2, feats.f3) if self.fusion is not None else feats.f3
+        fused, extra = self.head_inputs(fused, target)
+        out = self.head(fused, extra)
+        return out if self.prior is None else out + self.prior(extra)
+
+    def head_inputs(self, fused: Tensor, target: Tensor | None) -> tuple[Tensor, Tensor | None]:
+        """F_f and the target channel -> the head's map and its extra features (or None)."""
         mode, extra = self.config.head_target, None
         if mode != "none" and target is None:
             raise ValueError("head_target: forward_head needs the input's target channel")
@@ -256,8 +271,7 @@ class RASNet(nn.Module):
             fused = torch.cat([fused, F.adaptive_avg_pool2d(target, self.head_size)], dim=1)
         elif mode == "centroid":
             extra = self.centroid_features(target)
-        out = self.head(fused, extra)
-        return out if self.prior is None else out + self.prior(extra)
+        return fused, extra
 
     def centroid_features(self, target: Tensor) -> Tensor:
         """(B, 1, H, W) target channel -> (B, E): its moments and the anchor's monomials."""
@@ -271,8 +285,36 @@ class RASNet(nn.Module):
         return extra
 
     def forward(self, x: Tensor) -> Tensor:
+        if inference_path(self) and self._cpu_float32(x):
+            return self.inference_form()(x)
         target = x[:, 3:4] if self.config.head_target != "none" else None
         return self.forward_head(self.forward_features(x), target)
+
+    def __getstate__(self) -> dict:
+        # The inference form's cache (oneDNN-packed weights, which have no storage to copy) is
+        # neither deep-copied nor pickled: a copy builds its own on first use.
+        return {**super().__getstate__(), "_inference": None}
+
+    def _cpu_float32(self, x: Tensor) -> bool:
+        """Whether the inference form (a float32 CPU optimisation) applies to ``x``."""
+        w = self.stem.conv.weight
+        return x.dtype == w.dtype == torch.float32 and x.device.type == w.device.type == "cpu"
+
+    def inference_form(self) -> InferenceRASNet:
+        """Return the network's inference-only form (:mod:`skillgraph.policy.inference`), cached.
+
+        Built on first use and rebuilt when a weight or buffer changes: the cache is keyed on
+        each tensor's storage and version counter (bumped by optimiser steps,
+        ``load_state_dict``, ``copy_``), as the attention's bias cache is. The tensors are
+        listed once (walking the modules costs more than the check).
+        """
+        cache = self._inference
+        tensors = cache[0] if cache is not None else [*self.parameters(), *self.buffers()]
+        key = [(t.data_ptr(), t._version) for t in tensors]
+        if cache is None or cache[1] != key:
+            with torch.inference_mode(False), torch.no_grad():   # plain tensors, as in attention
+                self._inference = cache = (tensors, key, InferenceRASNet(self))
+        return cache[2]
 
 
 def _n_monomials(degree: int) -> int:

@@ -11,6 +11,7 @@ import numpy as np
 import torch
 
 from skillgraph.policy.data import (
+    box_region_resized,
     check_frame,
     check_frames,
     frames_to_tensor,
@@ -114,7 +115,7 @@ class RASNetPolicy:
         resolution, is required when the contract has a target channel, and refused otherwise.
         """
         c = self.contract
-        x = normalise(frames_to_tensor(resize_frames(frames, c.width, c.height)), c.mean, c.std)
+        x = self._image_input(frames)
         if not self.needs_target:
             if regions is not None:
                 raise PolicyInputError("target", "none (this checkpoint has no target channel)",
@@ -130,37 +131,85 @@ class RASNetPolicy:
         r = torch.from_numpy(resize_regions(regions, c.width, c.height))[:, None]
         return torch.cat([x, r], dim=1)
 
+    def _image_input(self, frames: np.ndarray) -> torch.Tensor:
+        """(N, H, W, 3) uint8 -> the (N, 3, h, w) normalised image channels."""
+        c = self.contract
+        return normalise(frames_to_tensor(resize_frames(frames, c.width, c.height)), c.mean,
+                         c.std)
+
     def region(self, rgb: np.ndarray, target) -> np.ndarray:
         """Return the (H, W) region map of ``target`` for ``rgb``, as the contract's channel needs.
 
         ``target``: an (H, W) mask or region map, a box (x1, y1, x2, y2), or anything with
         ``box`` and ``mask`` attributes (a planner's ``Percept``).
         """
-        kind = self.contract.target
+        box = self.target_box(rgb, target)
+        if box is not None:
+            return region_map(box, None, "box", rgb.shape[:2])
         if hasattr(target, "box"):
-            return region_map(target.box, getattr(target, "mask", None), kind, rgb.shape[:2])
+            return region_map(target.box, getattr(target, "mask", None), self.contract.target,
+                              rgb.shape[:2])
+        t = np.asarray(target)
+        if t.ndim == 2:
+            return t.astype(np.float32)
+        return region_map(tuple(t.tolist()), None, self.contract.target, rgb.shape[:2])
+
+    def target_box(self, rgb: np.ndarray, target) -> tuple | None:
+        """Return the box (x1, y1, x2, y2) whose filled map is ``region(rgb, target)``, or None.
+
+        Only a ``box`` contract's channel is a box: of a Percept's box, of a given box, or of
+        a mask's occupied rows and columns. Raises as :meth:`region` for malformed targets.
+        """
+        box_contract = self.contract.target == "box"
+        if hasattr(target, "box"):
+            return target.box if box_contract else None
         t = np.asarray(target)
         if t.ndim == 2:
             if t.shape != rgb.shape[:2]:
                 raise PolicyInputError("target mask", f"shape {rgb.shape[:2]}", f"{t.shape}")
-            if kind == "box":   # the box of the given mask, so the channel means one thing
-                ys, xs = np.nonzero(t > 0.5)
-                if not len(xs):
-                    raise PolicyInputError("target mask", "some pixels", "an empty mask")
-                return region_map((xs.min(), ys.min(), xs.max() + 1, ys.max() + 1), None, "box",
-                                  rgb.shape[:2])
-            return t.astype(np.float32)
+            if not box_contract:
+                return None
+            inside = t > 0.5     # the box of the given mask, so the channel means one thing
+            # the occupied rows and columns: ~10x faster than np.nonzero's pixel list
+            ys, xs = np.flatnonzero(inside.any(axis=1)), np.flatnonzero(inside.any(axis=0))
+            if not len(xs):
+                raise PolicyInputError("target mask", "some pixels", "an empty mask")
+            return (xs[0], ys[0], xs[-1] + 1, ys[-1] + 1)
         if t.shape == (4,):
-            return region_map(tuple(t.tolist()), None, kind, rgb.shape[:2])
+            return tuple(t.tolist()) if box_contract else None
         raise PolicyInputError("target", "a box, an (H, W) mask or a Percept", f"shape {t.shape}")
+
+    def _box_input(self, rgb: np.ndarray, target, mirror: bool) -> torch.Tensor | None:
+        """predict()'s network input for a box target, without the full-size region map.
+
+        None when the box's channel needs the map (see ``data.box_region_resized``).
+        """
+        box = self.target_box(rgb, target) if self.needs_target and target is not None \
+            else None
+        if box is None:
+            return None
+        c, (h, w) = self.contract, rgb.shape[:2]
+        if mirror:           # the columns [x1, x2) of the filled map, flipped left-right
+            x1, x2 = (min(w, max(0, int(round(v)))) for v in (box[0], box[2]))
+            box = (w - max(x1, x2), box[1], w - x1, box[3])
+        small = box_region_resized(box, (h, w), c.width, c.height)
+        if small is None:
+            return None
+        if mirror:
+            rgb = np.ascontiguousarray(rgb[:, ::-1])
+        return torch.cat([self._image_input(rgb[None]), torch.from_numpy(small)[None, None]], 1)
 
     def predict_a_in(self, frames: np.ndarray, regions: np.ndarray | None = None) -> np.ndarray:
         """Predict a_in for a batch, (N, H, W, 3) uint8 -> (N, D) radians, without the GMM."""
         check_frames(frames)
+        return self._a_in(lambda: self.preprocess(frames, regions))
+
+    def _a_in(self, network_input) -> np.ndarray:
+        """Run ``network_input()`` and the network with the policy's threads: (N, D) radians."""
         # The preprocessing's torch ops too: at two threads under load its few small ops were
         # measured at ~30 ms (each waits for the descheduled second thread), at one 0.1 ms.
         with torch_threads(self.threads), torch.inference_mode():
-            out = self.model(self.preprocess(frames, regions)).double().numpy()
+            out = self.model(network_input()).double().numpy()
         return out * self._std + self._mean
 
     def predict(self, rgb: np.ndarray, mode: str | None = None, *, target=None,
@@ -188,12 +237,18 @@ class RASNetPolicy:
 
         """
         check_frame(rgb)
-        regions = None if target is None and not self.needs_target else (
-            self.region(rgb, target)[None] if target is not None else None)
-        if mirror:
-            rgb = np.ascontiguousarray(rgb[:, ::-1])
-            regions = None if regions is None else np.ascontiguousarray(regions[:, :, ::-1])
-        a_in = self.predict_a_in(rgb[None], regions)[0]
+        a_in = None
+        with torch_threads(self.threads):
+            x = self._box_input(rgb, target, mirror)
+        if x is not None:
+            a_in = self._a_in(lambda: x)[0]
+        else:
+            regions = None if target is None and not self.needs_target else (
+                self.region(rgb, target)[None] if target is not None else None)
+            if mirror:
+                rgb = np.ascontiguousarray(rgb[:, ::-1])
+                regions = None if regions is None else np.ascontiguousarray(regions[:, :, ::-1])
+            a_in = self.predict_a_in(rgb[None], regions)[0]
         idx = self._known_index(known)
         for i, v in idx:
             a_in[i] = v

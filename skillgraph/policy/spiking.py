@@ -21,7 +21,7 @@ Choices where the paper is loose:
 At inference only the firing rate is needed: :func:`lif_rate` runs the same recurrence without
 autograd, counting spikes in place of stacking them. The T steps themselves cannot be run in
 parallel (whether a neuron fires at step t depends on whether it fired before), but T is small
-(4) and each step is now three in-place passes over the map.
+(4) and each step is four in-place passes over the map.
 """
 
 from __future__ import annotations
@@ -100,23 +100,29 @@ def lif_rate(current: Tensor, decay: Tensor, threshold: float = 1.0,
     """Return the firing rate ``lif(current, decay, ...).mean(0)`` without autograd (inference).
 
     ``current`` (...) is the input at every one of the T = ``len(decay)`` steps (direct encoding)
-    and ``decay`` (T, ...) broadcastable to it. The same values as :func:`lif`: ``v - u_th >= 0``
-    is ``v >= u_th`` in IEEE arithmetic, the reset is the same product ``v d (1 - s)`` (plus
-    ``V_reset s``, skipped when V_reset = 0, where it adds zero), and a sum of 0/1 values is exact
-    (``mean`` is the sum divided by T, as here). The spikes are kept as floats: on CPU the
-    float multiply-adds are about three times faster than ``masked_fill_`` and bool arithmetic.
+    and ``decay`` (T, ...) broadcastable to it. The same values as :func:`lif`, bit for bit:
+    ``v - u_th >= 0`` is ``v >= u_th`` in IEEE arithmetic; with S in {0, 1} the reset
+    ``v - v S`` is exact (so ``(v - v S) d`` is the reference's ``v d (1 - S)``, zero or
+    ``v d``), ``V_reset S`` is added only when V_reset != 0 (where it adds zero), and a sum of
+    0/1 values is exact (``mean`` is the sum divided by T, as here). Five in-place passes a step
+    over two working maps, the spikes written as floats by the comparison itself: on CPU that is
+    about three times faster than allocating a bool mask and converting it every step.
     """
     steps = decay.shape[0]
-    v = current.clone()                        # V_1 = H_0 + X, H_0 = 0
-    count = None
-    for t in range(steps):
-        fired = (v >= threshold).to(current.dtype)                 # S_t
-        count = fired.clone() if count is None else count.add_(fired)
-        if t + 1 < steps:                      # H_t, then V_{t+1} = H_t + X
-            v.mul_(decay[t]).mul_(1.0 - fired)
-            if reset != 0.0:
-                v.add_(fired, alpha=reset)
-            v.add_(current)
+    count = torch.ge(current, threshold, out=torch.empty_like(current))  # S_1 (V_1 = X)
+    if steps == 1:
+        return count
+    v = torch.addcmul(current, current, count, value=-1)   # V_1 - V_1 S_1
+    fired = torch.empty_like(current)
+    for t in range(steps - 1):                 # H_t, then V_{t+1} = H_t + X and S_{t+1}
+        if t:
+            v.addcmul_(v, fired, value=-1)
+        v.mul_(decay[t])
+        if reset != 0.0:
+            v.add_(fired if t else count, alpha=reset)
+        v.add_(current)
+        torch.ge(v, threshold, out=fired)
+        count.add_(fired)
     return count.div_(steps)
 
 

@@ -111,10 +111,14 @@ class _ClosedFormWKV(torch.autograd.Function):
         # and D_i = sum_{j<=i} E_j (v centred; the WKV and its gradient do not see the shift).
         yc, e, vc, sums, z, be = ctx.saved_tensors
         need_w, need_k, need_v, need_u = ctx.needs_input_grad[:4]
-        buf = torch.empty((2, *g.shape), dtype=e.dtype, device=e.device)
-        gp = torch.div(g, z, out=buf[0])                    # dL/dP_i
-        torch.mul(gp, yc, out=buf[1])                       # -dL/dZ_i
-        r, q = _reverse_cumsum(buf, 2)                      # R_j, Q_j: sums over i >= j
+        if not (need_w or need_k):                          # Q is only needed for dk and dw
+            gp = torch.div(g, z)
+            r, q = _reverse_cumsum(gp, 1), None
+        else:
+            buf = torch.empty((2, *g.shape), dtype=e.dtype, device=e.device)
+            gp = torch.div(g, z, out=buf[0])                # dL/dP_i
+            torch.mul(gp, yc, out=buf[1])                   # -dL/dZ_i
+            r, q = _reverse_cumsum(buf, 2)                  # R_j, Q_j: sums over i >= j
         bgp = be * gp
         dw = dk = dv = du = None
         if need_v:
@@ -171,6 +175,20 @@ def wkv_scan(w: Tensor, k: Tensor, v: Tensor, u: Tensor | float) -> Tensor:
     else:
         y = _closed_form(a, mid, args[2], torch.exp(args[3]))[0]
     return y.to(v.dtype)
+
+
+def wkv_inference(w: Tensor, k: Tensor, v: Tensor, u: Tensor, bonus: Tensor) -> Tensor:
+    """:func:`wkv_scan` for float32 inference (no autograd), ``bonus = e^u`` computed once.
+
+    The same arithmetic as :func:`wkv_scan` on the same float32 inputs (so the same values, bit
+    for bit), without its dtype and autograd dispatch; a spread beyond the float32 range goes
+    to :func:`wkv_scan` (float64 or the log-space scan) as there. Inputs: (B, L, ...) with the
+    tokens on dim 1; ``u`` and ``bonus`` broadcast against the trailing dims.
+    """
+    a, lo, hi = _exponents(w, k)
+    if not float((hi - lo).max()) <= F32_MAX_SPREAD or v.dtype != torch.float32:
+        return wkv_scan(w, k, v, u)
+    return _closed_form(a, (lo + hi).mul_(0.5), v, bonus)[0]
 
 
 def _combine(a: tuple[Tensor, ...], b: tuple[Tensor, ...]) -> tuple[Tensor, ...]:

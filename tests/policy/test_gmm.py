@@ -97,3 +97,14 @@ def test_load_rejects_bad_files(tmp_path, clustered):
     del arrays["means"]
     with pytest.raises(CheckpointError, match="missing tensor.*means"):
         ActionGMM.from_tensors(arrays, gmm.metadata())
+
+
+def test_refine_log_likelihood_is_scikit_learns(clustered):
+    """refine() computes log P(a_in) from its own distances: score_samples' value."""
+    pts, centres, cfg = clustered
+    gmm = _fit(pts, cfg)
+    for a in (centres[0] + 0.02, centres[2] - 0.1, centres[1] + 3.0, pts[5]):
+        r = gmm.refine(a, "none")
+        assert r.log_likelihood == pytest.approx(float(gmm.log_likelihood(a)[0]), abs=1e-9,
+                                                 rel=1e-12)
+        assert r.mahalanobis == pytest.approx(float(gmm.mahalanobis(a)[0].min()), rel=1e-12)

@@ -1,15 +1,19 @@
 """The inference fast paths compute the same function as the reference path.
 
 The fast paths run in eval mode with gradients off; training, and every call with gradients on,
-runs the reference path.
+runs the reference path. The whole network's fast path is ``RASNet.inference_form()``
+(:mod:`skillgraph.policy.inference`).
 """
 
+import copy
+import io
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
+import skillgraph.policy.inference as inference
 from skillgraph.policy import RASNet, RASNetConfig
 from skillgraph.policy.attention import GuidedSelfAttention, relative_bias
 from skillgraph.policy.layers import Stem
@@ -85,16 +89,114 @@ def test_stem_fast_pool_is_exact():
     assert fast.is_contiguous() and torch.equal(fast, _reference(stem, x))
 
 
-@pytest.mark.parametrize("changes", [{}, {"gsm_heads": 2, "head_pool": "softargmax"},
-                                     {"use_spiking_branch": False}, {"gsm_rel_bias": False}])
+BOX = {"target_channel": "box"}
+VARIANTS = [
+    {}, {"gsm_heads": 2, "head_pool": "softargmax"}, {"use_spiking_branch": False},
+    {"gsm_rel_bias": False}, {"use_smb": False}, {"use_cmb": False}, {"use_gsm": False},
+    {"use_gsm": False, "use_spiking_branch": False}, {"use_adm": False}, {"use_rope": False},
+    {"use_wkv": False}, {"use_wkv": False, "wkv_fallback": "mean"}, {"scan": "bidirectional"},
+    {"norm": "batch"}, {"gram_mode": "pixel"}, {"use_spike_neuron": False},
+    {"spike_reset": 0.3}, {"rope_mode": "sum"}, {"head_pool": "flatten"}, {"head_pool": "mean"},
+    {"coord_channels": True}, {"use_fusion": False}, {"head_norm": True},
+    {**BOX, "head_target": "map"},
+    {**BOX, "head_target": "centroid", "head_pool": "softargmax", "head_norm": True,
+     "centroid_prior": True},
+]
+
+
+def _random_statistics(model: RASNet) -> RASNet:
+    """Give the norms running statistics and the prior weights, so folding them is tested."""
+    with torch.no_grad():
+        for m in model.modules():
+            if isinstance(m, torch.nn.BatchNorm2d | torch.nn.BatchNorm1d):
+                m.running_mean.normal_()
+                m.running_var.uniform_(0.5, 2.0)
+        if model.prior is not None:
+            model.prior.weight.normal_()
+            model.head.linear.weight.normal_()
+    return model
+
+
+@pytest.mark.parametrize("changes", VARIANTS, ids=lambda c: ",".join(f"{k}={v}" for k, v in
+                                                                     c.items()) or "default")
 def test_model_fast_path_matches_reference(tiny_config, changes):
+    """Every configuration, at batch 3 and batch 1, gives the reference's a_in."""
     cfg = RASNetConfig.model_validate({**tiny_config.model_dump(), **changes})
-    model = RASNet(cfg).eval()
-    x = torch.randn(3, 3, cfg.image_height, cfg.image_width)
+    model = _random_statistics(RASNet(cfg)).eval()
+    x = torch.randn(3, cfg.input_channels, cfg.image_height, cfg.image_width)
+    if cfg.input_channels > 3:
+        x[:, 3] = (torch.rand(3, cfg.image_height, cfg.image_width) > 0.7).float()
     ref = _reference(model, x)
     with torch.inference_mode():
         fast = model(x)
-    assert torch.allclose(fast, ref, atol=1e-5, rtol=0)
+        one = torch.cat([model(x[i:i + 1]) for i in range(3)])
+    scale = max(1.0, ref.abs().max().item())
+    assert torch.allclose(fast, ref, atol=1e-5 * scale, rtol=0)
+    assert torch.allclose(one, ref, atol=1e-5 * scale, rtol=0)
+
+
+def test_inference_form_follows_the_weights_and_training_ignores_it(tiny_config):
+    model = RASNet(tiny_config).eval()
+    x = torch.randn(2, 3, tiny_config.image_height, tiny_config.image_width)
+    with torch.inference_mode():
+        form = model.inference_form()
+        assert model.inference_form() is form                     # built once
+        model(x)
+    opt = torch.optim.SGD(model.parameters(), lr=0.1)
+    for train in (True, False):         # gradients in train mode and in eval mode with grad on
+        model.train(train)
+        opt.zero_grad()
+        model(x).square().sum().backward()
+        assert all(p.grad is not None for p in model.stages[0].parameters())
+        opt.step()                                                  # an in-place update
+    model.eval()
+    with torch.inference_mode():
+        assert model.inference_form() is not form                 # rebuilt after the step
+        assert torch.allclose(model(x), _reference(model, x), atol=1e-5)
+    state = {k: v + 0.01 * torch.randn_like(v) if v.is_floating_point() else v
+             for k, v in model.state_dict().items()}
+    model.load_state_dict(state)                                   # a checkpoint
+    with torch.no_grad():
+        assert torch.allclose(model(x), _reference(model, x), atol=1e-5)
+    assert not any("inference" in k for k in model.state_dict())  # nothing saved
+    copied = copy.deepcopy(model)                                  # the cache is not copied
+    torch.save(model, io.BytesIO())
+    with torch.inference_mode():
+        assert copied._inference is None and torch.equal(copied(x), model(x))
+
+
+def test_float64_models_keep_the_reference_inference(tiny_config):
+    """The inference form is a float32 CPU optimisation: other dtypes run the modules."""
+    model = RASNet(tiny_config).double().eval()
+    x = torch.randn(2, 3, tiny_config.image_height, tiny_config.image_width, dtype=torch.float64)
+    with torch.inference_mode():
+        out = model(x)
+    assert out.dtype == torch.float64 and model._inference is None
+    assert torch.allclose(out, _reference(model, x), atol=1e-10)
+
+
+def test_packed_convs_fall_back_to_torch(tiny_config, monkeypatch):
+    """Without oneDNN the inference form runs F.conv2d and gives the same result."""
+    model = RASNet(tiny_config).eval()
+    x = torch.randn(2, 3, tiny_config.image_height, tiny_config.image_width)
+    with torch.inference_mode():
+        packed = model.inference_form()
+        assert packed.stem_conv.packed is not None or not torch.backends.mkldnn.is_available()
+        monkeypatch.setattr(torch.backends.mkldnn, "is_available", lambda: False)
+        plain = inference.InferenceRASNet(model)
+        assert plain.stem_conv.packed is None
+        assert torch.allclose(plain(x), packed(x), atol=1e-5)
+
+
+@pytest.mark.parametrize("bias", [True, False])
+def test_chunked_attention_is_the_whole_attention(bias):
+    g = torch.Generator().manual_seed(0)
+    q, kt, v = (torch.randn(2, 70, 8, generator=g), torch.randn(2, 8, 70, generator=g),
+                torch.randn(2, 70, 8, generator=g))
+    b = torch.randn(1, 70, 70, generator=g) if bias else None
+    whole = torch.softmax(0.3 * q @ kt + (b if bias else 0), dim=-1) @ v
+    for chunk in (16, 64, 70, 128):
+        assert torch.allclose(inference.attend(q, kt, v, b, 0.3, chunk), whole, atol=1e-6)
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: f"{p.parent.name}/{p.name}")
@@ -112,11 +214,12 @@ def test_shipped_checkpoint_fast_path_matches_reference(path):
     ref = _reference(policy.model, x)
     with torch.inference_mode():
         fast = torch.cat([policy.model(x[i:i + 1]) for i in range(3)])
-    # 1e-5 relative: the old code itself differs by ~1e-6 between 1 and 2 threads or batch 1
-    # and batch 3 (float sums in another order)
-    assert torch.allclose(fast, ref, atol=1e-5, rtol=1e-5)
+    # within 1e-5 rad: the reference itself differs by ~1e-6 between 1 and 2 threads or batch 1
+    # and batch 3 (float sums in another order); the inference form by up to ~4e-6 rad
+    std = torch.from_numpy(policy._std).float()
+    assert ((fast - ref) * std).abs().max() <= 1e-5
     a_in = policy.predict_a_in(frames, regions)
-    assert np.allclose(a_in, ref.double().numpy() * policy._std + policy._mean, atol=1e-5)
+    assert np.abs(a_in - (ref.double().numpy() * policy._std + policy._mean)).max() <= 1e-5
 
 
 def test_torch_threads_restores_the_setting():

@@ -163,3 +163,30 @@ def test_patch_tokens_raster_order_and_round_trip():
     assert t.shape == (2, 6, 3 * 2 * 2)
     assert torch.equal(t[0, 1, :4], x[0, 0, 0:2, 2:4].flatten())  # 2nd token: row 0, col 1
     assert torch.equal(unpatchify(t, 3, 4, 6, 2), x)
+
+
+@pytest.mark.parametrize("case", [{}, {"decay_scale": 5.0}, {"key_scale": 1e3}])
+def test_inference_form_is_wkv_scan_bit_for_bit(case, monkeypatch):
+    """wkv_inference: wkv_scan's float32 arithmetic (4D tokens too); wider spreads go to it."""
+    w, k, v, u = _inputs(2, 48, 12, seed=5, **case)
+    shape = (2, 48, 3, 4)                           # (B, L, pixels in patch, C), u per channel
+    args4 = (w.reshape(shape), k.reshape(shape), v.reshape(shape))
+    u4 = u[:4]
+    with torch.inference_mode():
+        fast = wkv.wkv_inference(*args4, u4, torch.exp(u4))
+        assert torch.equal(fast, wkv_scan(*args4, u4))
+    wide = []
+    monkeypatch.setattr(wkv, "wkv_scan", lambda *a: wide.append(1) or torch.zeros(()))
+    with torch.inference_mode():
+        wkv.wkv_inference(*args4, u4, torch.exp(u4))
+    assert wide == ([] if not case else [1])
+
+
+def test_gradients_of_the_values_alone():
+    """With only v requiring a gradient the backward skips Q (dk, dw): the same dv."""
+    w, k, v, u = _inputs(3, 48, 16, seed=9)
+    gout = torch.randn(v.shape, generator=torch.Generator().manual_seed(3))
+    vv = v.clone().requires_grad_()
+    (dv,) = torch.autograd.grad((wkv_scan(w, k, vv, u) * gout).sum(), vv)
+    full = _grads(wkv_scan, (w, k, v, u), gout)
+    assert torch.equal(dv, full[2])
