@@ -474,6 +474,18 @@ def _raised_configs(world, arm: str, q: np.ndarray, heights=(0.08, 0.16)) -> lis
     return out
 
 
+def _escape_configs(world, arm: str, q: np.ndarray, step_m: float = 0.03) -> list[np.ndarray]:
+    """``q`` with the hand moved ``step_m`` down, or along either horizontal axis, as it is
+    oriented (continuation IK; the moves it cannot make are left out): ways out of a contact."""
+    ee = world.model.frame_pose(q, world.profile.arms[arm].ee_frame)
+    out = []
+    for d in ((0, 0, -1), (-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0)):
+        moved = _continue(world, arm, [_upright_target(ee[:3, 3] + np.multiply(d, step_m), ee)], q)
+        if moved is not None:
+            out.append(moved)
+    return out
+
+
 def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks,
            via_goal: list[np.ndarray] = (), from_contact: bool = False,
            seed: int = 0, keeps=None) -> tuple[list[np.ndarray], list[str]]:
@@ -493,40 +505,52 @@ def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks
 
     nodes = [start, *_ready_chain(world, arm, start)]
     nodes += list(via_goal)
-    nodes.append(goal)
-    target = len(nodes) - 1
-    problems = []
 
     def clear(a, b, contact, margin):
         return checks.segment(a, b, contact, margin) and (keeps is None or keeps(a, b))
 
-    for margin in (True, False):  # a way with clearance to spare, else any clear way
-        edge = clear(start, goal, from_contact, margin)
-        if edge:
-            return [start, goal], []
-        if not margin:
-            problems = checks.path([start, goal], from_contact=from_contact)
-        g = nx.Graph()
-        g.add_nodes_from(range(len(nodes)))
-        for i in range(len(nodes)):
-            for j in range(i + 1, len(nodes)):
-                if (i, j) != (0, target):
-                    g.add_edge(i, j, w=float(np.abs(nodes[i] - nodes[j]).max()))
-        while True:  # lazy shortest path: check the edges of the best candidate, drop blocked ones
-            try:
-                best = nx.shortest_path(g, 0, target, weight="w")
-            except nx.NetworkXNoPath:
-                break
-            blocked = [(a, b) for a, b in zip(best, best[1:], strict=False)
-                       if not clear(nodes[a], nodes[b], from_contact and a == 0, margin)]
-            if not blocked:
-                return [nodes[i] for i in best], []
-            g.remove_edges_from(blocked)
+    def over_roadmap(nodes):
+        """The shortest clear way from start (node 0) to goal (the last node), else None."""
+        target = len(nodes) - 1
+        for margin in (True, False):  # a way with clearance to spare, else any clear way
+            if clear(start, goal, from_contact, margin):
+                return [start, goal]
+            g = nx.Graph()
+            g.add_nodes_from(range(len(nodes)))
+            for i in range(len(nodes)):
+                for j in range(i + 1, len(nodes)):
+                    if (i, j) != (0, target):
+                        g.add_edge(i, j, w=float(np.abs(nodes[i] - nodes[j]).max()))
+            while True:  # lazy shortest path: check the best candidate's edges, drop blocked ones
+                try:
+                    best = nx.shortest_path(g, 0, target, weight="w")
+                except nx.NetworkXNoPath:
+                    break
+                blocked = [(a, b) for a, b in zip(best, best[1:], strict=False)
+                           if not clear(nodes[a], nodes[b], from_contact and a == 0, margin)]
+                if not blocked:
+                    return [nodes[i] for i in best]
+                g.remove_edges_from(blocked)
+        return None
+
+    way = over_roadmap([*nodes, goal])
+    in_contact = way is None and from_contact and bool(checks.config(start))
+    if way is None and in_contact:
+        # every way out of the contact the start is in pressed further in (humanoid "Hand me
+        # the squashed Coke" seed 2: the 6 cm lift ended with the forearm on a human finger):
+        # the hand moved a few cm down, back along its lift, or sideways first; tried only
+        # now, so a way found without them stays the one taken
+        nodes += _escape_configs(world, arm, start)
+        way = over_roadmap([*nodes, goal])
+    if way is not None:
+        return way, []
+    problems = checks.path([start, goal], from_contact=from_contact)
+    nodes.append(goal)
     if checks.searches <= 0:
         return [], problems
     checks.searches -= 1
     head = [start]
-    if from_contact and checks.config(start):
+    if in_contact:
         # the search cannot grow from a configuration in contact: leave it first, to the
         # nearest roadmap node the arm reaches from there moving out of the contact
         away = [q for q in nodes[1:-1] if not checks.config(q) and checks.segment(start, q, True)]
@@ -781,9 +805,21 @@ class DeliverMotion(MotionBehaviour):
         return Status.SUCCESS
 
 
+def _release_posture(world, arm: str, obj: str) -> str:
+    """The posture a hand may let go of ``obj`` on the table with where a flat hand is not
+    clear: the pre-shape of the grasp that took it, which was clear of the table round the
+    standing object, else "open". Opening flat swings the thumb out of opposition: a side
+    grasp held thumb down drove it into the table at every spot of a pass (humanoid "I want
+    Fanta" seed 19)."""
+    how = getattr(world, "grasped_with", {}).get(obj)  # a world may not record it
+    preshape = getattr(how, "preshape", None)
+    return preshape if preshape in world.profile.hand_of(arm).postures else "open"
+
+
 class PlaceMotion(MotionBehaviour):
-    """Carry the held object above a free spot, lower it onto the table, open the hand, draw
-    the hand back along the palm normal and take the arm home (out of the other arm's way)."""
+    """Carry the held object above a free spot, lower it onto the table, open the hand (flat,
+    else to the grasp's pre-shape), draw the hand back along the palm normal and take the arm
+    home (out of the other arm's way)."""
 
     retreat_m = 0.08
 
@@ -795,6 +831,7 @@ class PlaceMotion(MotionBehaviour):
         start = w.q_full()
         ee = w.profile.arms[arm].ee_frame
         lifts = _raised_configs(w, arm, start)
+        releases = list(dict.fromkeys(["open", _release_posture(w, arm, p.obj)]))
 
         def check(arm_, frame, target, q_key):
             key_ee = w.model.frame_pose(q_key, ee)
@@ -804,13 +841,17 @@ class PlaceMotion(MotionBehaviour):
             problems = checks.path([q_above, q_key])
             if problems:
                 return problems
-            q_open = _with_posture(w, q_key, arm, "open")
             back = key_ee.copy()
             back[:3, 3] -= key_ee[:3, 2] * self.retreat_m
-            q_back = _continue(w, arm, [_pose_target(back)], q_open)
-            if q_back is None:
-                return ["retreat from the spot unreachable"]
-            problems = checks.config(q_open) or checks.path([q_open, q_back])
+            for posture in releases:  # the first whose opening and retreat are clear
+                q_open = _with_posture(w, q_key, arm, posture)
+                q_back = _continue(w, arm, [_pose_target(back)], q_open)
+                if q_back is None:
+                    problems = ["retreat from the spot unreachable"]
+                    continue
+                problems = checks.config(q_open) or checks.path([q_open, q_back])
+                if not problems:
+                    break
             if problems:
                 return problems
             route, problems = _route(w, arm, start, q_above, checks, from_contact=True,
@@ -825,7 +866,7 @@ class PlaceMotion(MotionBehaviour):
             way_home, problems = _route(w, arm, q_back, home, placed)
             if problems:
                 return ["no way home after placing: " + problems[0]]
-            plan.update(route=route, key=[q_key], back=[q_back], home=way_home)
+            plan.update(route=route, key=[q_key], back=[q_back], home=way_home, release=posture)
             return []
 
         self.say("finding a free spot")
@@ -837,8 +878,8 @@ class PlaceMotion(MotionBehaviour):
         self.say(f"putting the {p.obj} down")
         yield from self.play("lower", [self.arm_dict(arm, plan["route"][-1]), self.arm_dict(arm, key)],
                              scale=0.3)
-        self.say("releasing")
-        yield from self.hand_to(arm, "open", 0.6)
+        self.say(f"releasing to {plan['release']}")
+        yield from self.hand_to(arm, plan["release"], 0.6)
         yield from self.wait(0.3)
         self.say("withdrawing")
         yield from self.play("retreat", [self.arm_dict(arm, key), self.arm_dict(arm, back)], scale=0.4)

@@ -1,0 +1,79 @@
+"""A placed object is let go with the pre-shape of the grasp that took it, not a flat hand.
+
+"I want Fanta", bar seed 19: only thumb-down side grasps were clear for the left arm; at every
+spot of the pass the flat hand's thumb swung out of opposition into the table, so the place
+was refused 40 times over and the can never reached the right hand.
+"""
+
+import numpy as np
+import pytest
+
+from skillgraph.kinematics.ik import ArmIK, Target
+from skillgraph.registry import load_robot, skills
+from skillgraph.sim import motion
+from skillgraph.sim.expert import ExpertPolicy
+from skillgraph.sim.scene import scene_spec
+from skillgraph.sim.world import SimWorld
+
+pytestmark = pytest.mark.sim
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = SimWorld(load_robot("humanoid"), scene_spec("bar"), 19)  # the Fanta on the left
+    yield w
+    w.close()
+
+
+def _thumb_down_grasps(world, n=4):
+    """Clear, reachable thumb-down left side grasps of the Fanta, as put down 8 mm up."""
+    sc = world.scene
+    corners = sc.box_corners("fanta")
+    centre = np.array(sc.pose("fanta").position)
+    ik = ArmIK(world.model, "left")
+    checks = motion._Checks(world, touch=("fanta",))
+    out = []
+    for pose in ExpertPolicy.side_poses(world, "left", centre, corners[:, 2].min(), corners[:, 2].max()):
+        if pose[2, 1] > 0:  # the left hand's grasp frame y is up with the thumb up
+            continue
+        res = ik.solve(Target.pose(pose), world.q_full())
+        if not res.converged or checks.config(motion._with_posture(world, res.q, "left", "side_open"),
+                                              touching=True):
+            continue
+        up = pose.copy()
+        up[2, 3] += ExpertPolicy.place_drops_m[0]
+        res = ik.solve(Target.pose(up), res.q)
+        assert res.converged
+        out.append(res.q)
+        if len(out) == n:
+            return out
+    raise AssertionError("no clear thumb-down side grasp of the Fanta")
+
+
+def test_a_flat_hand_drives_a_thumb_down_grasps_thumb_into_the_table(world):
+    table = motion._Checks(world, skip=tuple(world.scene.names()))
+    for q in _thumb_down_grasps(world):
+        flat = table.config(motion._with_posture(world, q, "left", "open"))
+        preshape = table.config(motion._with_posture(world, q, "left", "side_open"))
+        assert flat and "thumb" in flat[0] and "table" in flat[0]
+        assert preshape == []
+
+
+def test_the_release_posture_is_the_grasps_preshape(world):
+    assert motion._release_posture(world, "left", "fanta") == "open"  # nothing grasped it yet
+    world.grasped_with["fanta"] = skills.get("side_grasp")
+    try:
+        assert motion._release_posture(world, "left", "fanta") == "side_open"
+        world.grasped_with["fanta"] = skills.get("lift_up")
+        assert motion._release_posture(world, "left", "fanta") == "top_open"
+    finally:
+        world.grasped_with.pop("fanta")
+
+
+@pytest.mark.slow
+def test_fanta_seed_19_is_passed_and_delivered():
+    from skillgraph.bench import run_one_request
+
+    r = run_one_request("I want Fanta", 19)
+    assert r.ok, r.reason
+    assert r.plan == "side_grasp -> place -> side_grasp -> deliver"
