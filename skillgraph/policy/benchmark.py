@@ -40,7 +40,7 @@ from rich.table import Table
 from skillgraph.policy.configuration_rasnet import RASNetConfig
 from skillgraph.policy.modeling_rasnet import RASNet, count_parameters, rasnet_loss
 from skillgraph.policy.policy import torch_threads
-from skillgraph.policy.wkv import wkv_loop, wkv_scan
+from skillgraph.policy.wkv import wkv_backend, wkv_loop, wkv_scan
 
 
 def default_checkpoint() -> Path:
@@ -114,6 +114,7 @@ def wkv_rows(repeats: int, batch: int = 8) -> list[dict]:
             {"loop": loop_reps, "scan": 4 * repeats, "loop1": loop_reps, "scan1": 4 * repeats})
         best = {name: min(ts) for name, ts in times.items()}
         rows.append({"tokens": length, "width": d, "note": note, "batch": batch,
+                     "impl": wkv_backend(),
                      "loop_s": best["loop"], "scan_s": best["scan"],
                      "loop_b1_fwd_s": best["loop1"], "scan_b1_fwd_s": best["scan1"]})
     return rows
@@ -121,8 +122,10 @@ def wkv_rows(repeats: int, batch: int = 8) -> list[dict]:
 
 def wkv_table(rows: list[dict]) -> Table:
     batch = rows[0]["batch"] if rows else 8
+    impl = rows[0]["impl"] if rows else wkv_backend()
     table = Table(title=f"WKV, ms (minimum): fwd+bwd at batch {batch}; b=1: forward alone "
-                        "at batch 1, inference_mode; stage: the default model's")
+                        f"at batch 1, inference_mode; stage: the default model's; scan: "
+                        f"wkv_scan ({impl}; SKILLGRAPH_WKV_EXT=0 for pure torch)")
     for col in ("L", "D", "stage", "loop", "scan", "ratio", "b=1 loop", "b=1 scan", "ratio"):
         table.add_column(col, justify="right")
     for r in rows:

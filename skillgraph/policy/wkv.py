@@ -59,6 +59,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from skillgraph.policy import wkv_ext
+
 # Largest exponent spread (max a - min a over a channel's sequence) run in float32 / float64:
 # the mid-range reference keeps exponents within +-spread/2 (float32 is normal down to e^-87.3
 # and finite up to e^88.7; float64 to e^-708 / e^709), leaving room for the sums over L tokens
@@ -144,6 +146,10 @@ class _ClosedFormWKV(torch.autograd.Function):
 def wkv_scan(w: Tensor, k: Tensor, v: Tensor, u: Tensor | float) -> Tensor:
     """Evaluate eq:wkv over a sequence with the closed form (see the module); differentiable.
 
+    Runs the compiled kernel of :mod:`skillgraph.policy.wkv_ext` on CPU tensors where it can be
+    had (the same closed form, range limits and backward in one pass per block of channels),
+    else :func:`wkv_scan_torch`, the pure-torch closed form.
+
     Args:
         w: Decays, (B, L, D), >= 0 (the state is multiplied by ``exp(-w_i)`` at step i).
         k: Log key weights, (B, L, D).
@@ -154,6 +160,21 @@ def wkv_scan(w: Tensor, k: Tensor, v: Tensor, u: Tensor | float) -> Tensor:
         WKV, (B, L, D), same dtype as ``v``.
 
     """
+    if v.shape[1] == 0:
+        return v.clone()
+    kern = wkv_ext.kernel() if v.device.type == "cpu" else None
+    if kern is not None and v.dim() >= 3 and w.shape == k.shape == v.shape:
+        return _kernel_scan(kern, w, k, v, u)
+    return wkv_scan_torch(w, k, v, u)
+
+
+def wkv_backend() -> str:
+    """Which implementation :func:`wkv_scan` runs on CPU: ``"compiled kernel"`` or ``"torch"``."""
+    return "compiled kernel" if wkv_ext.kernel() is not None else "torch"
+
+
+def wkv_scan_torch(w: Tensor, k: Tensor, v: Tensor, u: Tensor | float) -> Tensor:
+    """:func:`wkv_scan` in pure torch (the reference fast path and the kernel's fallback)."""
     if v.shape[1] == 0:
         return v.clone()
     dtype = v.dtype if v.dtype in (torch.float32, torch.float64) else torch.float32
@@ -177,14 +198,120 @@ def wkv_scan(w: Tensor, k: Tensor, v: Tensor, u: Tensor | float) -> Tensor:
     return y.to(v.dtype)
 
 
+# ------------------------------------------------------------------------- the compiled kernel
+def _trailing_bonus(u: Tensor, shape: torch.Size) -> tuple[Tensor, bool]:
+    """``u`` in the kernel's layout for tokens ``shape`` (B, L, ...): (F,) or (B, L, F).
+
+    Returns the tensor and whether it is the full (B, L, F) form (u varies over B or L).
+    Leading size-1 dims are dropped first; expand and reshape are differentiable, so autograd
+    sums the kernel's gradient back to u's own shape.
+    """
+    while u.dim() > len(shape) - 2 and u.shape[0] == 1:
+        u = u[0]
+    if u.dim() <= len(shape) - 2:
+        return u.expand(shape[2:]).reshape(-1), False
+    return u.expand(shape).reshape(shape[0], shape[1], -1), True
+
+
+def _kernel_forward(kern, w: Tensor, k: Tensor, v: Tensor, bonus: Tensor, full: bool,
+                    limit: float, save: bool, save_sums: bool = True) -> list | None:
+    """Run the kernel on (B, L, F) data; None when a channel's spread exceeds ``limit``.
+
+    ``save``: keep what the backward needs (E, D, the centred WKV, the centres; and N, needed
+    only for the decays' gradient, if ``save_sums``).
+    """
+    b, length, f = v.shape
+    w, k, v, bonus = (t.detach().contiguous() for t in (w, k, v, bonus))
+    y = torch.empty_like(v)
+    saved = [None] * 5
+    if save:
+        e, *rest = torch.empty((3 + save_sums, b, length, f), dtype=v.dtype)
+        saved = [e, *rest] if save_sums else [e, None, *rest]
+        saved.append(torch.empty((b, 1, f), dtype=v.dtype))
+    ptrs = [0 if t is None else t.data_ptr() for t in saved]
+    rc = kern.forward[v.dtype](b, length, f, w.data_ptr(), k.data_ptr(), v.data_ptr(),
+                               bonus.data_ptr(), int(full), limit, y.data_ptr(), *ptrs)
+    if rc:
+        return None
+    return [y, *saved, v, bonus, full]
+
+
+class _KernelWKV(torch.autograd.Function):
+    """The kernel's forward (run by the caller, passed in ``out``) with the kernel's backward."""
+
+    @staticmethod
+    def forward(ctx, w, k, v, u, out, kern):  # noqa: D102 - see wkv_scan
+        y, e, n, d, yc, c, vd, bonus, full = out
+        ctx.save_for_backward(e, n, d, yc, c, vd, bonus)
+        ctx.full, ctx.kern = full, kern
+        return y
+
+    @staticmethod
+    def backward(ctx, g):  # noqa: D102
+        e, n, d, yc, c, vd, bonus = ctx.saved_tensors    # n is None unless w needs a gradient
+        b, length, f = e.shape
+        need_w, need_k, need_v, need_u = ctx.needs_input_grad[:4]
+        g = g.to(e.dtype).contiguous()
+        dw, dk, dv = (torch.empty_like(e) if need else None for need in (need_w, need_k, need_v))
+        du = (torch.empty((b, length if ctx.full else 1, f), dtype=e.dtype)
+              if need_u else None)
+        ptrs = [0 if t is None else t.data_ptr() for t in (dw, dk, dv, du)]
+        ctx.kern.backward[e.dtype](b, length, f, g.data_ptr(), e.data_ptr(),
+                                   0 if n is None else n.data_ptr(),
+                                   d.data_ptr(), yc.data_ptr(), vd.data_ptr(), c.data_ptr(),
+                                   bonus.data_ptr(), int(ctx.full), *ptrs)
+        if du is not None:
+            du = du if ctx.full else du.sum(dim=(0, 1))
+        return dw, dk, dv, du, None, None
+
+
+def _kernel_scan(kern, w: Tensor, k: Tensor, v: Tensor, u: Tensor | float) -> Tensor:
+    """:func:`wkv_scan` through the kernel: float32, then float64, then the log-space scan."""
+    shape = v.shape
+    dtype = v.dtype if v.dtype in (torch.float32, torch.float64) else torch.float32
+    u = torch.as_tensor(u, device=v.device)
+    flat = (shape[0], shape[1], -1)
+    tries = [(dtype, F32_MAX_SPREAD if dtype == torch.float32 else F64_MAX_SPREAD)]
+    if dtype == torch.float32:
+        tries.append((torch.float64, F64_MAX_SPREAD))
+    for dt, limit in tries:
+        args = (w.to(dt).reshape(flat), k.to(dt).reshape(flat), v.to(dt).reshape(flat))
+        ud = u.to(dt)
+        grad = torch.is_grad_enabled() and (ud.requires_grad or any(t.requires_grad
+                                                                     for t in args))
+        with torch.no_grad():
+            bonus, full = _trailing_bonus(torch.exp(ud), shape)
+            out = _kernel_forward(kern, *args, bonus, full, limit, grad, args[0].requires_grad)
+        if out is None:
+            continue
+        if grad:
+            y = _KernelWKV.apply(*args, _trailing_bonus(ud, shape)[0], out, kern)
+        else:
+            y = out[0]
+        return y.reshape(shape).to(v.dtype)
+    wide = torch.float64
+    return wkv_logscan(w.to(wide), k.to(wide), v.to(wide), u.to(wide)).to(v.dtype)
+
+
 def wkv_inference(w: Tensor, k: Tensor, v: Tensor, u: Tensor, bonus: Tensor) -> Tensor:
     """:func:`wkv_scan` for float32 inference (no autograd), ``bonus = e^u`` computed once.
 
     The same arithmetic as :func:`wkv_scan` on the same float32 inputs (so the same values, bit
-    for bit), without its dtype and autograd dispatch; a spread beyond the float32 range goes
-    to :func:`wkv_scan` (float64 or the log-space scan) as there. Inputs: (B, L, ...) with the
+    for bit: the compiled kernel where :func:`wkv_scan` runs it, else its pure-torch closed
+    form), without its dtype and autograd dispatch; a spread beyond the float32 range goes to
+    :func:`wkv_scan` (float64 or the log-space scan) as there. Inputs: (B, L, ...) with the
     tokens on dim 1; ``u`` and ``bonus`` broadcast against the trailing dims.
     """
+    kern = wkv_ext.kernel() if v.device.type == "cpu" else None
+    if kern is not None and v.dtype == torch.float32 and w.shape == k.shape == v.shape:
+        if v.shape[1] == 0:
+            return v.clone()
+        shape = v.shape
+        flat = (shape[0], shape[1], -1)
+        b, full = _trailing_bonus(bonus, shape)
+        out = _kernel_forward(kern, w.reshape(flat), k.reshape(flat), v.reshape(flat), b, full,
+                              F32_MAX_SPREAD, False)
+        return wkv_scan(w, k, v, u) if out is None else out[0].reshape(shape)
     a, lo, hi = _exponents(w, k)
     if not float((hi - lo).max()) <= F32_MAX_SPREAD or v.dtype != torch.float32:
         return wkv_scan(w, k, v, u)

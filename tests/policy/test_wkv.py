@@ -1,7 +1,10 @@
+import shutil
+
 import pytest
 import torch
 
 import skillgraph.policy.wkv as wkv
+from skillgraph.policy import wkv_ext
 from skillgraph.policy.wkv import (
     patchify,
     unpatchify,
@@ -9,7 +12,22 @@ from skillgraph.policy.wkv import (
     wkv_loop,
     wkv_naive,
     wkv_scan,
+    wkv_scan_torch,
 )
+
+
+@pytest.fixture(params=["kernel", "torch"], autouse=True)
+def backend(request, monkeypatch):
+    """Every test runs on the compiled kernel (where it builds) and on the pure-torch path.
+
+    The kernel is built once per machine into torch's extension cache (a second or a few on a
+    fresh one); later sessions only load it.
+    """
+    if request.param == "torch":
+        monkeypatch.setattr(wkv_ext, "kernel", lambda: None)
+    elif wkv_ext.kernel() is None:
+        pytest.skip(f"WKV kernel: {wkv_ext.status}")
+    return request.param
 
 
 def _inputs(b, length, d, key_scale=1.0, key_shift=0.0, decay_scale=1.0, seed=0,
@@ -190,3 +208,47 @@ def test_gradients_of_the_values_alone():
     (dv,) = torch.autograd.grad((wkv_scan(w, k, vv, u) * gout).sum(), vv)
     full = _grads(wkv_scan, (w, k, v, u), gout)
     assert torch.equal(dv, full[2])
+
+
+def test_kernel_builds_where_a_compiler_is_there(backend):
+    from torch.utils.cpp_extension import is_ninja_available
+
+    if backend == "torch":
+        assert wkv.wkv_backend() == "torch"
+        return
+    if not (is_ninja_available() and shutil.which("c++")):
+        pytest.skip("no ninja or c++")
+    assert wkv_ext.kernel() is not None and wkv.wkv_backend() == "compiled kernel"
+
+
+def test_kernel_and_torch_paths_agree(backend):
+    """The two implementations of the same closed form, forward and every gradient."""
+    args = _inputs(4, 48, 37, seed=11)
+    gout = torch.randn(args[2].shape, generator=torch.Generator().manual_seed(4))
+    torch.testing.assert_close(wkv_scan(*args), wkv_scan_torch(*args), atol=2e-6, rtol=0)
+    for f, t in zip(_grads(wkv_scan, args, gout), _grads(wkv_scan_torch, args, gout),
+                    strict=True):
+        torch.testing.assert_close(f, t, atol=1e-5, rtol=1e-5)
+
+
+def test_switch_and_failed_build_fall_back_to_torch(backend, monkeypatch, tmp_path):
+    """SKILLGRAPH_WKV_EXT=0, or a build that fails: the pure-torch path, never an error."""
+    if backend == "torch":
+        return
+    args = _inputs(2, 48, 8, seed=12)
+    ref = wkv_scan_torch(*args)
+    monkeypatch.setenv(wkv_ext.ENV_SWITCH, "0")
+    assert wkv_ext.kernel() is None and wkv.wkv_backend() == "torch"
+    assert torch.equal(wkv_scan(*args), ref)
+    monkeypatch.delenv(wkv_ext.ENV_SWITCH)
+    assert wkv_ext.kernel() is not None
+    try:                                   # a fresh cache and a compiler that always fails
+        wkv_ext.reset()
+        monkeypatch.setenv("TORCH_EXTENSIONS_DIR", str(tmp_path))
+        monkeypatch.setenv("CXX", "/bin/false")
+        assert wkv_ext.kernel() is None and wkv_ext.status.startswith("unavailable")
+        assert torch.equal(wkv_scan(*args), ref)
+    finally:
+        monkeypatch.undo()
+        wkv_ext.reset()
+    assert wkv_ext.kernel() is not None    # the cached build loads again
