@@ -423,12 +423,17 @@ def _tilting(world, arm: str, route: list[np.ndarray], obj: str) -> list[str]:
     return []
 
 
+def _grasped_with(world, obj: str):
+    """The grasp skill that took ``obj`` in hand, or None (a world may not record it)."""
+    return getattr(world, "grasped_with", {}).get(obj)
+
+
 def _carry_tilt_limit(world, arm: str, obj: str) -> float | None:
     """How far (deg) a carry of ``obj`` in ``arm``'s hand may tip it beyond the tilt of its end;
     None: any (see :func:`_tilting`)."""
     if world.profile.hand_of(arm).is_gripper:
         return MAX_CARRY_TILT_DEG
-    return getattr(getattr(world, "grasped_with", {}).get(obj), "max_carry_tilt_deg", None)
+    return getattr(_grasped_with(world, obj), "max_carry_tilt_deg", None)
 
 
 def _level_edges(world, arm: str, start: np.ndarray, goal: np.ndarray, obj: str):
@@ -457,7 +462,7 @@ def _carry_speed(world, params) -> float:
     """The share of the joint limits a held object is carried at: a fingertip grasp from above
     (lift_up, top_pinch) holds less than a wrapped side grasp, and a fast carry shook a puck
     out of the hand on its way to the human's."""
-    how = getattr(world, "grasped_with", {}).get(params.obj)  # a world may not record it
+    how = _grasped_with(world, params.obj)
     return 0.6 if getattr(how, "approach", "side") == "side" else 0.35
 
 
@@ -535,7 +540,7 @@ def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks
 
     way = over_roadmap([*nodes, goal])
     in_contact = way is None and from_contact and bool(checks.config(start))
-    if way is None and in_contact:
+    if in_contact:
         # every way out of the contact the start is in pressed further in (humanoid "Hand me
         # the squashed Coke" seed 2: the 6 cm lift ended with the forearm on a human finger):
         # the hand moved a few cm down, back along its lift, or sideways first; tried only
@@ -811,8 +816,7 @@ def _release_posture(world, arm: str, obj: str) -> str:
     standing object, else "open". Opening flat swings the thumb out of opposition: a side
     grasp held thumb down drove it into the table at every spot of a pass (humanoid "I want
     Fanta" seed 19)."""
-    how = getattr(world, "grasped_with", {}).get(obj)  # a world may not record it
-    preshape = getattr(how, "preshape", None)
+    preshape = getattr(_grasped_with(world, obj), "preshape", None)
     return preshape if preshape in world.profile.hand_of(arm).postures else "open"
 
 
