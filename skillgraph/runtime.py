@@ -84,13 +84,14 @@ class Executor:
         while queue:
             node_id = queue.pop(0)
             node = graph.node(node_id)
-            nrep, ran = self._run_node(node_id, node, world)
+            nrep, ran, tried = self._run_node(node_id, node, world)
             report.nodes.append(nrep)
             if ran is not None:
                 done.append(ran)
                 continue
-            failures.append(Failure(node=node_id, invocation=Invocation(skill=node.skill, params=node.params),
-                                    reason=nrep.reason))
+            # every way the node had, each with why it failed: a re-plan that only heard of the
+            # first one chose a refused alternative again (tissue seed 14)
+            failures.extend(Failure(node=node_id, invocation=inv, reason=why) for inv, why in tried)
             if planner is None or report.replans >= self.config.max_replans:
                 why = "no planner to recover with" if planner is None else (
                     f"gave up after {report.replans} re-plans")
@@ -121,10 +122,12 @@ class Executor:
         report.final_state = [str(p) for p in world.state()]
         return report
 
-    def _run_node(self, node_id: str, node, world: World) -> tuple[NodeReport, Invocation | None]:
-        """Run a node's invocation, then its alternatives; return the report and what succeeded."""
+    def _run_node(self, node_id: str, node, world: World
+                  ) -> tuple[NodeReport, Invocation | None, list[tuple[Invocation, str]]]:
+        """Run a node's invocation, then its alternatives; return the report, what succeeded and
+        what failed before it (each with its last reason)."""
         t0 = time.perf_counter()
-        ran = None
+        ran, tried = None, []
         nrep = NodeReport(id=node_id, invocation=str(Invocation(skill=node.skill, params=node.params)),
                           status="failure")
         for inv in [Invocation(skill=node.skill, params=node.params), *node.alternatives]:
@@ -134,8 +137,9 @@ class Executor:
                 nrep.status, nrep.reason, ran = "success", "", inv
                 break
             nrep.reason = nrep.attempts[-1].reason
+            tried.append((inv, nrep.reason))
         nrep.seconds = time.perf_counter() - t0
-        return nrep, ran
+        return nrep, ran, tried
 
     def _run_invocation(self, node_id: str, inv: Invocation, world: World, nrep: NodeReport) -> bool:
         skill = self.skills.get(inv.skill)

@@ -79,6 +79,18 @@ def test_recovery_replans_at_the_failed_node(fanta_state):
     assert sg.OnTable("fanta") in ctx.state  # the planner saw the live state, not the plan's
 
 
+def test_the_re_plan_hears_of_every_way_the_node_failed(fanta_graph, fanta_state):
+    """The side grasp fails twice and its alternative, lift up, twice more: the planner is told
+    of both, each with its reason, so it does not choose the alternative again."""
+    world = sg.SymbolicWorld(fanta_state, failures={"side_grasp": 5, "lift_up": 5})
+    planner = _Replanner()
+    sg.Executor(sg.ExecutorConfig(max_replans=1)).run(fanta_graph, world, planner=planner)
+    failed = planner.contexts[0].failed
+    assert [(f.node, str(f.invocation)) for f in failed] == [
+        ("n0", "side_grasp(obj=fanta)"), ("n0", "lift_up(obj=fanta)")]
+    assert all("failed (scripted)" in f.reason for f in failed)
+
+
 def test_recovery_keeps_what_was_done(fanta_state):
     """A failure at the second node re-plans from there: the grasp is not repeated."""
     seen = []
