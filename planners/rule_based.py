@@ -84,6 +84,11 @@ class RuleBasedConfig(BaseModel):
     corridor_length_m: float = 0.16
     top_clearance_m: float = 0.05
     shared_reach_m: float = 0.10  # |y| of the middle strip both arms reach
+    # For a delivery, how far past the middle (m) the arm on the recipient's side tries first: a
+    # direct grasp skips the pass (put down, taken by the other hand), the step that fails most.
+    # Where that arm cannot reach, the kinematic check refuses it before anything moves and the
+    # re-plan takes the near arm and the pass. None: everywhere on the table.
+    direct_reach_m: float | None = 0.30
     fit_share: float = 0.6  # a thing put into a container is at most this share of its opening
     # Perception
     segmenter: Literal["colour", "grabcut"] = "colour"  # the target's mask: its colour region, or
@@ -517,6 +522,13 @@ class RuleBasedPlanner(Planner):
             )
         )
         alternatives = [(s.skill, {"obj": obj, "arm": arm}) for s in rest]
+        y = desc.foot_xy_m[1] if desc.on_table else 0.0
+        near = "right" if y <= 0 else "left"
+        if recipient_y is not None and arm != near and abs(y) > self.config.shared_reach_m:
+            trace.append(TraceStep(step="reach", detail=(
+                f"the {obj} is on the {near} side, the recipient on the {arm}: the {arm} arm "
+                f"reaches across; if it cannot (refused or failed), the {near} arm takes it and "
+                "passes it over")))
         other = "left" if arm == "right" else "right"
         middle = desc.on_table and abs(desc.foot_xy_m[1]) <= self.config.shared_reach_m
         free = not context.state or HandEmpty(other) in context.state
@@ -707,14 +719,15 @@ class RuleBasedPlanner(Planner):
         tried: set = frozenset(),
     ) -> str:
         """The arm on the object's side; for a delivery, the arm on the recipient's side as long as
-        the object is within ``shared_reach_m`` of the middle (both arms reach there). When
+        the object is within ``direct_reach_m`` of the middle (it may reach across). When
         re-planning, an arm that has not ``tried`` the object yet, if it reaches it (a grasp
         refused as infeasible by one arm, or slipped from it, may suit the other, and a pass
         brings the object back to the recipient's side).
         """
         y = desc.foot_xy_m[1] if desc.on_table else 0.0
         arm = "right" if y <= 0 else "left"
-        if recipient_y is not None and abs(y) <= self.config.shared_reach_m:
+        direct = self.config.direct_reach_m
+        if recipient_y is not None and (direct is None or abs(y) <= direct):
             arm = "right" if recipient_y <= 0 else "left"
         other = "left" if arm == "right" else "right"
         if arm in tried and other not in tried:

@@ -83,17 +83,24 @@ def case_world(case: Case, profile, seed: int, policy):
     return SimWorld(profile, spec, seed, policy=policy)
 
 
-def case_graph(case: Case, world):
-    """The case's chain on the arm the planner would choose in ``world``."""
+def case_graph(case: Case, world, across: bool = True):
+    """The case's chain on the arm the planner would choose in ``world``: for a delivery, the
+    recipient's arm where the object is within the planner's ``direct_reach_m`` of the middle
+    (``across``), else the arm on the object's side and a pass (put down in the middle, taken by
+    the recipient's arm), as the planner re-plans once a reach across is refused."""
+    from skillgraph_planners.rule_based import RuleBasedConfig
+
+    config = RuleBasedConfig()
     y = world.scene.pose(case.obj).position[1]
     arm = "right" if y <= 0 else "left"
     hand = world.human_hand()
-    middle = abs(y) <= 0.10  # the strip both arms reach (the planner's shared_reach_m)
+    middle = abs(y) <= config.shared_reach_m  # the strip both arms reach
+    direct = across and (config.direct_reach_m is None or abs(y) <= config.direct_reach_m)
     single = len(case.chain) == 1
     recipient = None
     if "deliver" in case.chain and hand is not None:
         recipient = "right" if world.scene.pose(hand).position[1] <= 0 else "left"
-    if recipient is not None and middle:
+    if recipient is not None and (middle or direct):
         arm = recipient  # as the planner does
     if recipient is not None and arm != recipient:  # pass it over: put it down in the middle
         from skillgraph.graph import SkillGraph
@@ -113,6 +120,26 @@ def case_graph(case: Case, world):
     return _graph(case, arm, other_arm=single and middle)
 
 
+def _refused_first(report) -> bool:
+    """Whether the run stopped at its first node with every attempt refused (nothing moved)."""
+    first = report.nodes[0] if report.nodes else None
+    return (first is not None and first.status != "success" and bool(first.attempts)
+            and all(a.status == "refused" for a in first.attempts))
+
+
+def execute_case(case: Case, world, executor, graph=None):
+    """Run ``graph`` (default: :func:`case_graph`) in ``world``; a reach across refused before
+    anything moved is run again as a pass, the planner's re-plan. Returns the last report."""
+    g = case_graph(case, world) if graph is None else graph
+    report = executor.run(g, world)
+    if _refused_first(report):
+        passed = case_graph(case, world, across=False)
+        arms = [n.params.get("arm") for n in g.nodes()]
+        if [n.params.get("arm") for n in passed.nodes()] != arms:
+            report = executor.run(passed, world)
+    return report
+
+
 def run_trial(case: Case, seed: int, robot: str = "humanoid") -> Trial:
     """One seeded trial of one case, in this process."""
     from skillgraph.registry import load_robot
@@ -123,8 +150,8 @@ def run_trial(case: Case, seed: int, robot: str = "humanoid") -> Trial:
     t0 = time.perf_counter()
     world = case_world(case, profile, seed, ExpertPolicy())
     try:
-        g = case_graph(case, world)
-        report = Executor(ExecutorConfig(max_attempts=1, max_replans=0), robot=profile).run(g, world)
+        report = execute_case(case, world, Executor(ExecutorConfig(max_attempts=1, max_replans=0),
+                                                    robot=profile))
         ok = report.nodes[-1].status == "success"
         pre = all(n.status == "success" for n in report.nodes[:-1])
         return Trial(case.name, seed, ok, pre, time.perf_counter() - t0, world.client.time_s,

@@ -64,7 +64,7 @@ def record_episode(case: Case, seed: int, profile, skill: str) -> Recorded:
 
     """
     from skillgraph import __version__
-    from skillgraph.bench import case_graph, case_world
+    from skillgraph.bench import case_world, execute_case
     from skillgraph.demos.recording import RecordingPolicy
     from skillgraph.policy.metadata import utc_now
     from skillgraph.runtime import Executor, ExecutorConfig
@@ -75,8 +75,8 @@ def record_episode(case: Case, seed: int, profile, skill: str) -> Recorded:
     world = case_world(case, profile, seed, recorder)
     try:
         recorder.attach(world)
-        report = Executor(ExecutorConfig(max_attempts=1, max_replans=0),
-                          robot=profile).run(case_graph(case, world), world)
+        report = execute_case(case, world, Executor(ExecutorConfig(max_attempts=1, max_replans=0),
+                                                    robot=profile))
         bad = next((n for n in report.nodes if n.status != "success"), None)
         if bad is not None:
             raise EpisodeFailed(f"{bad.invocation}: {bad.reason}")

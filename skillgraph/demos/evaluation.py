@@ -142,7 +142,7 @@ def _selection(case: Case, world, profile, planner) -> tuple[list[str], str]:
 
 def run_eval_trial(case: Case, seed: int, profile, policy, planner) -> TrialResult:
     """One seeded trial: the planner's choice on the first frame, then the chain executed."""
-    from skillgraph.bench import case_graph, case_world
+    from skillgraph.bench import case_graph, case_world, execute_case
     from skillgraph.errors import GraphValidationError
     from skillgraph.registry import skills
     from skillgraph.runtime import Executor, ExecutorConfig
@@ -162,8 +162,8 @@ def run_eval_trial(case: Case, seed: int, profile, policy, planner) -> TrialResu
         if not selected and not plan_reason:
             plan_reason = f"planned {', '.join(planned) or 'nothing'} for the {case.obj}"
         try:
-            report = Executor(ExecutorConfig(max_attempts=1, max_replans=0),
-                              robot=profile).run(graph, world)
+            report = execute_case(case, world, Executor(
+                ExecutorConfig(max_attempts=1, max_replans=0), robot=profile), graph)
             pre = all(n.status == "success" for n in report.nodes[:-1])
             ok = report.nodes[-1].status == "success"
             reason = "" if ok else report.nodes[-1].reason or report.reason

@@ -22,16 +22,55 @@ def _nodes(plan):
     ]
 
 
-def test_left_object_is_passed_over_to_the_hand_on_the_right():
-    """Seed 3 puts the Fanta on the left; the recipient waits on the right, out of the left
-    arm's reach: grasp left, put it down in the middle toward the right hand, grasp right."""
+def test_left_object_is_reached_across_for_the_hand_on_the_right():
+    """Seed 3 puts the Fanta on the left (y = 12 cm); the recipient waits on the right, out of
+    the left arm's reach: the right arm reaches across for it first (no pass to fail)."""
     plan, _ = _plan("I want Fanta")
     chain = [(n.skill, n.params.get("arm")) for n in plan.graph.nodes()]
+    assert chain == [("side_grasp", "right"), ("deliver", "right")]
+    reach = next(t for t in plan.trace if t.step == "reach")
+    assert "reaches across" in reach.detail and "left arm takes it" in reach.detail
+
+
+def test_a_refused_reach_across_is_re_planned_as_a_pass():
+    """The right arm's reach across was refused as infeasible: the left arm takes the Fanta, puts
+    it down in the middle toward the right hand, and the right hand takes it from there."""
+    from skillgraph.graph import Invocation
+    from skillgraph.planning import Failure
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.world import SimWorld
+
+    world = SimWorld(load_robot("humanoid"), "bar", 3)
+    try:
+        obs = world.observe()
+        first = RuleBasedPlanner().plan("I want Fanta", obs, PlanningContext())
+        n0 = first.graph.nodes()[0]
+        refused = Failure(node="n0", invocation=Invocation(skill=n0.skill, params=n0.params),
+                          reason="side_grasp of fanta with the right arm is infeasible")
+        again = RuleBasedPlanner().plan("I want Fanta", obs, PlanningContext(failed=[refused]))
+    finally:
+        world.close()
+    chain = [(n.skill, n.params.get("arm")) for n in again.graph.nodes()]
     assert chain == [("side_grasp", "left"), ("place", "left"), ("side_grasp", "right"),
                      ("deliver", "right")]
-    place = next(n for n in plan.graph.nodes() if n.skill == "place")
+    place = next(n for n in again.graph.nodes() if n.skill == "place")
     assert place.params["toward"] == "right" and place.params["region"] == "middle"
-    assert any(t.step == "pass" for t in plan.trace)
+    assert any(t.step == "pass" for t in again.trace)
+
+
+def test_a_planner_that_never_reaches_across_passes_at_once():
+    """With ``direct_reach_m`` at the shared strip's width, a Fanta 12 cm left of the middle goes
+    by a pass from the start."""
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.world import SimWorld
+
+    world = SimWorld(load_robot("humanoid"), "bar", 3)
+    try:
+        plan = RuleBasedPlanner(RuleBasedConfig(direct_reach_m=0.10)).plan(
+            "I want Fanta", world.observe(), PlanningContext())
+    finally:
+        world.close()
+    assert [n.params.get("arm") for n in plan.graph.nodes()] == ["left", "left", "right", "right"]
 
 
 def test_every_reasoning_step_is_in_the_trace_and_the_json():

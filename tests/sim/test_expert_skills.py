@@ -85,16 +85,47 @@ def test_pour_fills_the_cup():
     assert t.ok, t.reason
 
 
+@pytest.mark.sim
+def test_the_bench_reaches_across_first_and_passes_once_that_is_refused():
+    """deliver/fanta seed 1004 (the Fanta on the left): the right arm's chain first; once its
+    first node is refused before anything moved, the pass."""
+    from skillgraph.bench import _refused_first
+    from skillgraph.runtime import AttemptReport, NodeReport, RunReport
+
+    case = CASE["deliver/fanta"]
+    world = case_world(case, load_robot("humanoid"), 1004, ExpertPolicy())
+    try:
+        direct = case_graph(case, world)
+        passed = case_graph(case, world, across=False)
+    finally:
+        world.close()
+    assert [(direct.node(n).skill, direct.node(n).params["arm"]) for n in direct.order()] == [
+        ("side_grasp", "right"), ("deliver", "right")]
+    arms = [passed.node(n).params["arm"] for n in passed.order()]
+    assert arms == ["left", "left", "right", "right"]
+    refused = AttemptReport(invocation="side_grasp(obj=fanta, arm=right)", status="refused",
+                            seconds=0.1, reason="infeasible")
+    moved = refused.model_copy(update={"status": "failure"})
+    report = RunReport(outcome="failure", nodes=[NodeReport(
+        id="n0", invocation=refused.invocation, status="failure", attempts=[refused])])
+    assert _refused_first(report)
+    report.nodes[0].attempts.append(moved)
+    assert not _refused_first(report)
+
+
 @pytest.mark.slow
 @pytest.mark.sim
 def test_left_object_is_passed_to_the_right_hand_and_delivered():
     """Seed 1004 puts the Fanta on the left: grasp left, put it down in the middle, grasp right,
-    deliver; the can stands upright between the two grasps."""
+    deliver (the pass, as after a refused reach across); the can stands upright between the two
+    grasps."""
     case = CASE["deliver/fanta"]
     profile = load_robot("humanoid")
     world = case_world(case, profile, 1004, ExpertPolicy())
     try:
-        g = case_graph(case, world)
+        direct = case_graph(case, world)  # what the bench tries first: the right arm across
+        assert direct.node(direct.order()[0]).params["arm"] == "right"
+        g = case_graph(case, world, across=False)
         assert [g.node(n).skill for n in g.order()] == ["side_grasp", "place", "side_grasp", "deliver"]
         report = Executor(ExecutorConfig(max_attempts=1, max_replans=0), robot=profile).run(g, world)
         assert all(n.status == "success" for n in report.nodes), report.reason

@@ -71,9 +71,17 @@ def test_the_release_posture_is_the_grasps_preshape(world):
 
 
 @pytest.mark.slow
-def test_fanta_seed_19_is_passed_and_delivered():
+def test_fanta_seed_19_is_passed_and_delivered(monkeypatch):
+    """With the planner's reach across turned off (the right arm takes this Fanta directly), so
+    that the left hand has to pass it."""
+    from skillgraph_planners import rule_based
+
     from skillgraph.bench import run_one_request
 
+    class PassOnly(rule_based.RuleBasedConfig):
+        direct_reach_m: float | None = 0.10
+
+    monkeypatch.setattr(rule_based, "RuleBasedConfig", PassOnly)
     r = run_one_request("I want Fanta", 19)
     assert r.ok, r.reason
     assert r.plan == "side_grasp -> place -> side_grasp -> deliver"
