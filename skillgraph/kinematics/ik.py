@@ -5,7 +5,10 @@ keeps its seed value) and iterates placo's QP step with joint limits on until th
 ``ee_frame`` reaches the :class:`Target` or the iteration budget runs out. A target may pin the
 full orientation (:meth:`Target.pose`), only one axis of the end-effector frame
 (:meth:`Target.axis_aligned`: a side grasp needs the palm's y axis vertical and leaves the approach
-direction free, which widens the reachable region), or nothing but the position.
+direction free, which widens the reachable region), or nothing but the position. Any of them may
+put a point fixed in the end-effector frame (``point_local``: a held object's centre, a tool tip)
+at the target position instead of the frame's origin; with the rotation partly free, where that
+point lands depends on the rotation the solver settles on, so its position task follows it.
 
 Units: metres, radians.
 """
@@ -35,15 +38,16 @@ class Target:
     rotation: np.ndarray | None = None  # (3, 3) full orientation, or None
     axis_local: np.ndarray | None = None  # (3,) unit axis in the end-effector frame ...
     axis_world: np.ndarray | None = None  # ... to align with this unit axis in the world
+    point_local: np.ndarray | None = None  # (3,) the point (end-effector frame) put at position
 
     @classmethod
-    def pose(cls, pose: np.ndarray | pin.SE3) -> Target:
+    def pose(cls, pose: np.ndarray | pin.SE3, point_local=None) -> Target:
         """Target a full pose: 4x4 homogeneous matrix or ``pin.SE3``."""
         m = pose.homogeneous if isinstance(pose, pin.SE3) else np.asarray(pose, dtype=float)
-        return cls(m[:3, 3].copy(), rotation=m[:3, :3].copy())
+        return cls(m[:3, 3].copy(), rotation=m[:3, :3].copy(), point_local=_point(point_local))
 
     @classmethod
-    def axis_aligned(cls, position, axis_local, axis_world) -> Target:
+    def axis_aligned(cls, position, axis_local, axis_world, point_local=None) -> Target:
         """Target a position plus one end-effector axis aligned with a world direction.
 
         Rotation about that axis is free.
@@ -53,22 +57,37 @@ class Target:
             np.asarray(position, dtype=float),
             axis_local=a / np.linalg.norm(a),
             axis_world=b / np.linalg.norm(b),
+            point_local=_point(point_local),
         )
 
     @classmethod
-    def position_only(cls, position) -> Target:
+    def position_only(cls, position, point_local=None) -> Target:
         """Target a position; any orientation."""
-        return cls(np.asarray(position, dtype=float))
+        return cls(np.asarray(position, dtype=float), point_local=_point(point_local))
+
+    def origin_for(self, rotation: np.ndarray) -> np.ndarray:
+        """Where the frame's origin goes for the target point to be reached at ``rotation``."""
+        if self.point_local is None:
+            return self.position
+        return self.position - np.asarray(rotation) @ self.point_local
 
     def errors(self, pose: pin.SE3) -> tuple[float, float]:
-        """Return (position error m, orientation error rad) of an end-effector pose."""
-        dp = float(np.linalg.norm(pose.translation - self.position))
+        """Return (position error m, orientation error rad) of an end-effector pose (the error
+        of ``point_local`` where it is given)."""
+        point = pose.translation
+        if self.point_local is not None:
+            point = point + pose.rotation @ self.point_local
+        dp = float(np.linalg.norm(point - self.position))
         if self.rotation is not None:
             return dp, float(np.linalg.norm(pin.log3(self.rotation.T @ pose.rotation)))
         if self.axis_local is not None:
             c = float(np.clip((pose.rotation @ self.axis_local) @ self.axis_world, -1.0, 1.0))
             return dp, math.acos(c)
         return dp, 0.0
+
+
+def _point(p) -> np.ndarray | None:
+    return None if p is None else np.asarray(p, dtype=float).reshape(3)
 
 
 class IKResult(NamedTuple):
@@ -170,12 +189,12 @@ class ArmIK:
         s, f = self.solver, self.ee_frame
         if target.rotation is not None:
             t = np.eye(4)
-            t[:3, :3], t[:3, 3] = target.rotation, target.position
+            t[:3, :3], t[:3, 3] = target.rotation, target.origin_for(target.rotation)
             task = s.add_frame_task(f, t)
             task.configure(f"{f}_pose", "soft", 1.0, 1.0)
             tasks = [task.position(), task.orientation()]
         else:
-            pos = s.add_position_task(f, target.position)
+            pos = s.add_position_task(f, target.origin_for(self.robot.get_T_world_frame(f)[:3, :3]))
             pos.configure(f"{f}_position", "soft", 1.0)
             tasks = [pos]
             if target.axis_local is not None:
@@ -198,6 +217,7 @@ class ArmIK:
         self._set_q(start)
         tasks = self._tasks(target, start)
         posture = tasks[-1]
+        follow = target.point_local is not None and target.rotation is None
         it, err, prev = 0, (math.inf, math.inf), math.inf
         try:
             for it in range(1, self.max_iterations + self._POLISH + 1):
@@ -207,7 +227,10 @@ class ArmIK:
                     err = (math.inf, math.inf)
                     break
                 self.robot.update_kinematics()
-                err = target.errors(pin.SE3(self.robot.get_T_world_frame(self.ee_frame)))
+                now = self.robot.get_T_world_frame(self.ee_frame)
+                if follow:  # the point's place depends on the free part of the rotation
+                    tasks[0].target_world = target.origin_for(now[:3, :3])
+                err = target.errors(pin.SE3(now))
                 if self._ok(err):
                     break
                 score = err[0] + 0.1 * err[1]

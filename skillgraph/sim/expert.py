@@ -402,6 +402,9 @@ class ExpertPolicy:
                         turned = _yawed_holds(ee, goal_obj, offset, axis_local, axis_world)
                         yield from ((None, t) for t in turned)
                     else:
+                        # the turn about the vertical is left to the IK, the hand's offset from
+                        # the object fixed in the world: an object held off the grasp frame's
+                        # axis lands off goal_obj by up to twice that offset (the README)
                         yield None, Target.axis_aligned(goal_obj + offset, axis_local, axis_world)
 
     def place_candidates(self, skill, params, world):

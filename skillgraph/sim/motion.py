@@ -359,11 +359,14 @@ def _continue(world, arm: str, targets, seed: np.ndarray, step_m: float = 0.02):
     q = seed
     ee = world.profile.arms[arm].ee_frame
     for target in targets:
-        start = world.model.frame_pose(q, ee)[:3, 3]
+        now = world.model.frame_pose(q, ee)
+        start = now[:3, 3]
+        if target.point_local is not None:  # the point the target places, not the frame's origin
+            start = start + now[:3, :3] @ target.point_local
         n = max(1, int(np.ceil(np.linalg.norm(target.position - start) / step_m)))
         for k in range(1, n + 1):
             t = type(target)(start + (target.position - start) * k / n, target.rotation,
-                             target.axis_local, target.axis_world)
+                             target.axis_local, target.axis_world, target.point_local)
             res = ik.solve(t, q)
             if not res.converged:
                 return None

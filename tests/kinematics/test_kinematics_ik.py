@@ -57,6 +57,28 @@ def test_axis_aligned_side_grasp_target(model, right_ik):
     assert abs(pose.rotation[2, 2]) < 0.02  # approach axis horizontal
 
 
+@pytest.mark.parametrize("pose_seed", [3, 5, 8])
+def test_a_point_held_off_the_frame_goes_to_the_target_whatever_the_free_turn(model, right_ik,
+                                                                             pose_seed):
+    """A palm-down hand holding an object 5 cm toward its wrist: an axis-aligned target leaves
+    the turn about the vertical to the solver, and the object's centre (``point_local``), not
+    the frame's origin, must land on the target: re-measured with Pinocchio at the solution."""
+    point = np.array([-0.05, 0.01, 0.03])
+    goal = _reachable_targets(model, "right", 1, seed=pose_seed)[0]
+    where = goal[:3, 3] + goal[:3, :3] @ point
+    target = Target.axis_aligned(where, [0, 0, 1], goal[:3, 2], point_local=point)
+    r = right_ik.solve(target)
+    assert r.converged
+    pose = model.frame_placement(r.q, "r_grasp")
+    assert np.linalg.norm(pose.translation + pose.rotation @ point - where) < 2e-3
+    assert pose.rotation[:, 2] @ goal[:3, 2] > math.cos(math.radians(1.0))
+    # the full-pose form puts the point there too, with the rotation fixed
+    full = right_ik.solve(Target(where, rotation=goal[:3, :3], point_local=point))
+    assert full.converged
+    reached = model.frame_placement(full.q, "r_grasp")
+    assert np.linalg.norm(reached.translation - goal[:3, 3]) < 2e-3
+
+
 def test_position_only_target(model, left_ik):
     r = left_ik.solve(Target.position_only([0.40, 0.15, 0.90]))
     assert r.converged and r.orientation_error_rad == 0.0
