@@ -86,10 +86,14 @@ def test_two_deliveries_in_order_both_end_delivered():
 @pytest.mark.slow
 def test_a_pass_past_a_tall_can_in_the_middle_finds_a_spot_further_right():
     """Seed 6: the Fanta on the left, the Sprite standing in the middle strip; the left forearm
-    swept over it at every spot within 12 cm of the middle. Spots reach 18 cm to either side."""
+    swept over it at every spot within 12 cm of the middle. Spots reach 18 cm to either side.
+    The right arm's reach across comes first and is refused (nothing moves), then the pass."""
     r = sg("run", "I want Fanta", "--seed", "6", "--json")
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     result = json.loads(r.stdout)
-    nodes = [n["invocation"].split("(")[0] for n in result["report"]["nodes"]]
-    assert nodes == ["side_grasp", "place", "side_grasp", "deliver"]
+    first, *rest = result["report"]["nodes"]
+    assert "arm=right" in first["invocation"] and first["status"] == "failure"
+    assert {a["status"] for a in first["attempts"]} == {"refused"}
+    assert [n["invocation"].split("(")[0] for n in rest] == ["side_grasp", "place", "side_grasp",
+                                                              "deliver"]
     assert "Delivered(fanta, hand)" in result["report"]["final_state"]
