@@ -530,7 +530,7 @@ class RuleBasedPlanner(Planner):
                 f"reaches across; if it cannot (refused or failed), the {near} arm takes it and "
                 "passes it over")))
         other = "left" if arm == "right" else "right"
-        middle = desc.on_table and abs(desc.foot_xy_m[1]) <= self.config.shared_reach_m
+        middle = desc.on_table and abs(y) <= self.config.shared_reach_m
         free = not context.state or HandEmpty(other) in context.state
         if recipient_y is None and middle and free:  # both arms reach: the other one may fit
             alternatives.insert(0, (best.skill, {"obj": obj, "arm": other}))
