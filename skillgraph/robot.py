@@ -89,6 +89,10 @@ class HandSpec(_Strict):
     # Link whose contacts with an object count as "in the hand" (palm + fingers); empty = all links
     # below the end-effector frame.
     contact_links: list[str] = []
+    # Fingertip links of force-limited fingers: they yield when pressed, so a grasp may rest
+    # them on the table (``Skill.tip_rest_m`` deep in the collision model) as a hand picking up
+    # something flat slides its thumb along the table.
+    fingertip_links: list[str] = []
     gripper: GripperSpec | None = None
 
     @model_validator(mode="before")
@@ -130,6 +134,9 @@ class HandSpec(_Strict):
                         f"posture {name!r} is given both in postures and in gripper.widths_m; "
                         "name it in one of them"
                     )
+        stray = [t for t in self.fingertip_links if self.contact_links and t not in self.contact_links]
+        if stray:
+            raise ValueError(f"fingertip_links {stray} are not among the hand's contact_links")
         return self
 
     @property
@@ -422,6 +429,8 @@ def _cross_check(p: RobotProfile, path: Path) -> None:
             need_joint(f"hands.{hn}.joints[{i}]", j)
         for link in hand.contact_links:
             need_frame(f"hands.{hn}.contact_links", link)
+        for link in hand.fingertip_links:
+            need_frame(f"hands.{hn}.fingertip_links", link)
         for pn, values in hand.postures.items():
             for j, v in zip(hand.joints, values, strict=True):
                 _, lo, hi = joints[j]

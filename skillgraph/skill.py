@@ -68,6 +68,10 @@ class Skill(ABC):
     # the carry ends with (deg); None: any (a parallel gripper is always held to the world's own
     # limit, since two jaws let a tipped object turn between them).
     max_carry_tilt_deg: ClassVar[float | None] = None
+    # How far (m) the hand's fingertips may rest in the table at the grasp (where the profile
+    # names ``fingertip_links``): force-limited fingertips yield, and sliding along the table
+    # is how a thumb gets under something flat.
+    tip_rest_m: ClassVar[float] = 0.0
     # Name of the learned policy checkpoint for this skill, if it has one.
     checkpoint: ClassVar[str | None] = None
     # The parameter naming the scene object a learned policy is shown (its target channel):

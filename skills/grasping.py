@@ -71,6 +71,9 @@ class LiftUp(_Grasp):
     # The fingers curl under the palm round the object: a palm tipped on the way pours it out
     # (humanoid, deliver/coke seed 1012: a carry through 75 deg dropped the squashed can).
     max_carry_tilt_deg = 45.0
+    # Where no pose clears the table, the thumb may rest 1 cm into it: the squashed can is 4 cm
+    # tall and the open thumb reaches 8 cm below the palm (Skill.tip_rest_m).
+    tip_rest_m = 0.010
     checkpoint = "lift_up"
 
 

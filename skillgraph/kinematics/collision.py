@@ -111,6 +111,9 @@ class CollisionChecker:
         touch_ok: Obstacle names the hands may touch (the object being grasped); an
             obstacle named ``name:i`` is part ``i`` of a compound object ``name`` and may be
             touched when ``name`` may.
+        tip_rest_m: How far the hands' ``fingertip_links`` may press into ``rest_on`` (the
+            table) without a contact being reported: force-limited fingertips yield.
+        rest_on: The obstacles fingertips may rest on.
 
     """
 
@@ -122,8 +125,12 @@ class CollisionChecker:
         margin_m: float = 0.0,
         scene_margin_m: float | None = None,
         touch_ok: Iterable[str] = (),
+        tip_rest_m: float = 0.0,
+        rest_on: Iterable[str] = ("table",),
     ):
         self.model, self.margin_m = model, margin_m
+        self.tip_rest_m, self.rest_on = tip_rest_m, frozenset(rest_on)
+        self._tips = frozenset(t for h in model.profile.hands.values() for t in h.fingertip_links)
         self.obstacles = tuple(obstacles)
         names = [o.name for o in self.obstacles]
         if len(set(names)) != len(names):
@@ -228,6 +235,9 @@ class CollisionChecker:
                 continue
             # coal reports penetration as a negative signed distance
             depth = max(0.0, -res.getContact(0).penetration_depth) if res.numContacts() else 0.0
+            if (depth <= self.tip_rest_m and self._link[pair.first] in self._tips
+                    and self._link[pair.second] in self.rest_on):
+                continue  # a fingertip resting on the table
             out.append(
                 Contact(
                     self._link[pair.first],

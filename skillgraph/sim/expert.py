@@ -154,7 +154,7 @@ class ExpertPolicy:
         at home (IK and configuration checks, no paths: a cheap filter, not a guarantee)."""
         from skillgraph.sim.motion import GraspMotion, _Checks, _with_posture
 
-        checks = _Checks(world, skip=(obj,))
+        checks = _Checks(world, skip=(obj,), tip_rest_m=skill.tip_rest_m)
         seed = world.q_full()
         for other in free:  # e.g. the giver, which goes home after putting the object down
             for j in world.profile.arms[other].joints:
@@ -337,7 +337,9 @@ class ExpertPolicy:
 
         grasp = skill.motion in _CLOSING_MOTIONS
         # a held object moves with the hand: its present pose is no obstacle to the key pose
-        checks = _Checks(world, touch=(params.obj,)) if grasp else _Checks(world, skip=(params.obj,))
+        rest = getattr(world, "tip_rest_m", 0.0)  # set by a grasp once no pose clears the table
+        checks = (_Checks(world, touch=(params.obj,), tip_rest_m=rest) if grasp
+                  else _Checks(world, skip=(params.obj,)))
         preshape = skill.preshape if grasp else None
 
         def accept(q: np.ndarray) -> bool:

@@ -219,15 +219,18 @@ class _Checks:
     deepening_m = 0.002
 
     def __init__(self, world, touch: tuple[str, ...] = (), skip: tuple[str, ...] = (),
-                 searches: int = 1, extra: tuple = ()):
+                 searches: int = 1, extra: tuple = (), tip_rest_m: float = 0.0):
+        """``tip_rest_m``: how far fingertips may rest in the table (a grasp's
+        ``Skill.tip_rest_m``), for every check but the routes' clearance."""
         from skillgraph.kinematics.collision import CollisionChecker
 
         self.searches = searches  # path searches allowed for this motion (they cost seconds)
         obstacles = scene_obstacles(world, skip) + list(extra)
         self.model = world.model
-        self.free = CollisionChecker(world.model, obstacles)
+        self.free = CollisionChecker(world.model, obstacles, tip_rest_m=tip_rest_m)
         self.clear = CollisionChecker(world.model, obstacles, scene_margin_m=self.route_margin_m)
-        self.touch = CollisionChecker(world.model, obstacles, touch_ok=touch) if touch else self.free
+        self.touch = (CollisionChecker(world.model, obstacles, touch_ok=touch, tip_rest_m=tip_rest_m)
+                      if touch else self.free)
         self._segments: dict[tuple, list[str]] = {}
 
     def config(self, q: np.ndarray, touching: bool = False) -> list[str]:
@@ -665,7 +668,22 @@ class GraspMotion(MotionBehaviour):
             return []
 
         self.say("choosing the grasp")
-        key = w.policy.key_pose(self.skill, p, w, check)
+        try:
+            key = w.policy.key_pose(self.skill, p, w, check)
+        except InfeasibleError:
+            rest = self.skill.tip_rest_m
+            if not rest or not w.profile.hand_of(arm).fingertip_links:
+                raise
+            # no pose clear of the table: the fingertips may rest on it (they yield); tried
+            # second, since a hand that clears the table holds more often (lift_up/coke, bench
+            # seeds 1000-1019: 16/20 with resting allowed from the start, 18/20 without)
+            self.say(f"no grasp clear of the table: resting the fingertips on it (<= {rest * 1000:.0f} mm)")
+            checks = _Checks(w, touch=(p.obj,), tip_rest_m=rest)
+            w.tip_rest_m = rest
+            try:
+                key = w.policy.key_pose(self.skill, p, w, check)
+            finally:
+                w.tip_rest_m = 0.0
         if not plan:  # a learned policy's proposal: check it the same way
             q = w.q_full()
             for j, v in zip(w.profile.arms[arm].joints, key.q_arm, strict=True):

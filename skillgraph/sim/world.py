@@ -61,6 +61,9 @@ class SimWorld(World):
         # human hand -> the arm whose hand held it through a handshake's hold (HandshakeMotion
         # samples the contacts; Shaken is read from here after the hands let go)
         self.shaken: dict[str, str] = {}
+        # how far fingertips may rest in the table: 0, but during a grasp's second search
+        # (Skill.tip_rest_m, once no pose clears the table)
+        self.tip_rest_m = 0.0
         self._model = None  # kinematics, built on first use
 
     # -- the World interface ----------------------------------------------------------------

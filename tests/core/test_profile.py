@@ -87,6 +87,10 @@ def test_good_profile_loads(write):
         ("x_m = [0.3, 0.5]", "x_m = [0.5, 0.3]", "workspace.x_m", "low < high"),
         ('urdf = "mini.urdf"', 'urdf = "gone.urdf"', "urdf", "file not found"),
         ("fov_y_deg = 60", "fov_y_deg = 60\nzoom = 2", "cameras.head.zoom", "Extra inputs"),
+        ("postures = {", 'fingertip_links = ["tip"]\npostures = {', "hands.right.fingertip_links",
+         "'tip' is not a link"),
+        ("postures = {", 'contact_links = ["palm"]\nfingertip_links = ["f1"]\npostures = {', "hands.right",
+         "fingertip_links ['f1'] are not among the hand's contact_links"),
     ],
 )
 def test_bad_profile_names_file_field_and_value(write, old, new, field, problem):

@@ -1,5 +1,6 @@
 """Feasibility: joint limits, reach, self- and scene collision, named; paths sampled."""
 
+import numpy as np
 import pytest
 
 from skillgraph.errors import InfeasibleError
@@ -11,6 +12,7 @@ from skillgraph.kinematics import (
     check_path,
     check_target,
 )
+from skillgraph.kinematics.collision import CollisionChecker
 
 TABLE = Obstacle.box("table", (0.70, 1.20, 0.04), (0.55, 0.0, 0.73))  # top at z = 0.75
 
@@ -145,3 +147,40 @@ def test_ik_gives_up_after_the_allowed_rejections(right_ik, model):
     res = right_ik.solve(target, model.home_q(), accept=never, max_rejections=3)
     assert not res.converged and len(calls) == 3
     assert right_ik.solve(target, model.home_q(), accept=lambda q: True).converged
+
+
+def _thumb_tip(model):
+    """A configuration with the right hand opened to lift_up's pre-shape, the centre and the
+    radius of the thumb's round tip (the URDF's sphere)."""
+    prof = model.profile
+    q = model.home_q()
+    for j, v in zip(prof.hands["right"].joints, prof.hands["right"].postures["top_open"], strict=True):
+        q[model.index(j)] = v
+    tip = model.frame_pose(q, "r_thumb_distal")
+    return q, tip[:3, :3] @ np.array([0.0, -0.032, 0.0]) + tip[:3, 3], 0.009
+
+
+def test_a_fingertip_may_rest_on_the_table_only_as_deep_as_allowed(model):
+    q, centre, radius = _thumb_tip(model)
+
+    def slab(name, dz):  # 3 x 3 cm under the thumb's tip, its top dz above the tip's bottom
+        return Obstacle.box(name, (0.03, 0.03, 0.02), (centre[0], centre[1], centre[2] - radius + dz - 0.01))
+
+    pressed = slab("table", 0.003)
+    hits = CollisionChecker(model, [pressed]).contacts(q)  # the tip and its segment's box
+    assert {(c.link, c.other) for c in hits} == {("r_thumb_distal", "table")}
+    depth = max(c.depth_m for c in hits)
+    assert 0.002 < depth < 0.01
+    assert CollisionChecker(model, [pressed], tip_rest_m=depth + 0.001).contacts(q) == []
+    # deeper than allowed, or on anything but what fingertips may rest on: reported
+    assert CollisionChecker(model, [pressed], tip_rest_m=depth - 0.001).contacts(q)
+    assert CollisionChecker(model, [slab("box", 0.003)], tip_rest_m=depth + 0.001).contacts(q)
+
+
+def test_only_fingertips_rest(model):
+    """The palm pressed into the table is a collision whatever the fingertips may do."""
+    q = model.home_q()
+    palm = model.frame_pose(q, "r_palm")[:3, 3]
+    slab = Obstacle.box("table", (0.02, 0.02, 0.02), tuple(palm))
+    hits = CollisionChecker(model, [slab], tip_rest_m=0.05).contacts(q)
+    assert "r_palm" in {c.link for c in hits}

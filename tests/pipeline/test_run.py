@@ -97,3 +97,15 @@ def test_a_pass_past_a_tall_can_in_the_middle_finds_a_spot_further_right():
     assert [n["invocation"].split("(")[0] for n in rest] == ["side_grasp", "place", "side_grasp",
                                                               "deliver"]
     assert "Delivered(fanta, hand)" in result["report"]["final_state"]
+
+
+@pytest.mark.slow
+def test_the_squashed_coke_in_the_middle_is_taken_with_the_thumb_resting_on_the_table():
+    """Seed 1: the puck at (0.49, 0.02) m. Every palm-down pose the right hand reaches puts the
+    open thumb 0.2-25 mm into the table, so the grasp was refused and the request failed. The
+    second search lets the force-limited fingertips rest up to ``LiftUp.tip_rest_m`` deep."""
+    r = sg("run", "Hand me the squashed Coke", "--seed", "1", "--json")
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    result = json.loads(r.stdout)
+    assert [n["invocation"].split("(")[0] for n in result["report"]["nodes"]] == ["lift_up", "deliver"]
+    assert "Delivered(coke, hand)" in result["report"]["final_state"]
