@@ -293,6 +293,10 @@ def run_one_request(request: str, seed: int, robot: str = "humanoid", scene: str
         res = run_request(RunOptions(instruction=request, seed=seed, robot=robot, scene=scene))
     except SkillGraphError as e:
         return RequestRun(request, seed, False, "", time.perf_counter() - t0, str(e))
+    except Exception as e:  # a crash fails its run, with its reason, as run_trial does: one
+        # seed's bug must not take down a benchmark of many (the row says which seed)
+        return RequestRun(request, seed, False, "", time.perf_counter() - t0,
+                          f"crashed: {type(e).__name__}: {e}")
     chain = " -> ".join(n.invocation.split("(")[0] for n in res.report.nodes)
     return RequestRun(request, seed, res.report.ok, chain, time.perf_counter() - t0,
                       res.report.reason)

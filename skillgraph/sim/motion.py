@@ -556,6 +556,8 @@ def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks
     if way is not None:
         return way, []
     problems = checks.path([start, goal], from_contact=from_contact)
+    if not problems:  # the straight way is clear of collisions: it is ``keeps`` that refused it
+        problems = ["no way there keeps the held object within its carry tilt"]
     nodes.append(goal)
     if checks.searches <= 0:
         return [], problems

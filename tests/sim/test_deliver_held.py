@@ -177,6 +177,22 @@ def test_a_route_goes_round_an_edge_the_filter_refuses():
     world.close()
 
 
+def test_a_route_refused_only_by_the_filter_says_why():
+    """With every edge refused and no search left, the route is empty and names the tilt (an
+    empty reason made the deliver's tilt check index an empty route: desktop "I want Fanta")."""
+    from skillgraph.kinematics.ik import Target
+
+    world = SimWorld(load_robot("humanoid"), scene_spec("bar").only("coke", "fanta", "hand"), 0)
+    checks, start, _, _ = _hand_down_to_the_table(world)
+    start = motion._continue(world, "right", [Target.pose(_raised(world, start, 0.15))], start)
+    goal = motion._continue(world, "right", [Target.pose(_raised(world, start, 0.10, dy=0.15))],
+                            start)
+    checks.searches = 0
+    route, problems = motion._route(world, "right", start, goal, checks, keeps=lambda a, b: False)
+    assert route == [] and problems == ["no way there keeps the held object within its carry tilt"]
+    world.close()
+
+
 def _raised(world, q, dz, dy=0.0):
     pose = world.model.frame_pose(q, world.profile.arms["right"].ee_frame).copy()
     pose[:3, 3] += [0.0, dy, dz]

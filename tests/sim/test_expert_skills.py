@@ -113,6 +113,20 @@ def test_the_bench_reaches_across_first_and_passes_once_that_is_refused():
     assert not _refused_first(report)
 
 
+def test_a_request_that_crashes_is_a_failed_run_with_its_reason(monkeypatch):
+    """One seed's bug fails that run (the row names it) instead of ending the benchmark."""
+    import skillgraph.pipeline
+    from skillgraph.bench import run_one_request
+
+    def crash(opts):
+        raise IndexError("list index out of range")
+
+    monkeypatch.setattr(skillgraph.pipeline, "run_request", crash)
+    r = run_one_request("I want Fanta", 3, robot="desktop")
+    assert (r.seed, r.ok, r.plan) == (3, False, "")
+    assert r.reason == "crashed: IndexError: list index out of range"
+
+
 @pytest.mark.slow
 @pytest.mark.sim
 def test_left_object_is_passed_to_the_right_hand_and_delivered():
