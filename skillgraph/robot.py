@@ -134,8 +134,8 @@ class HandSpec(_Strict):
                         f"posture {name!r} is given both in postures and in gripper.widths_m; "
                         "name it in one of them"
                     )
-        stray = [t for t in self.fingertip_links if self.contact_links and t not in self.contact_links]
-        if stray:
+        stray = [t for t in self.fingertip_links if t not in self.contact_links]
+        if self.contact_links and stray:
             raise ValueError(f"fingertip_links {stray} are not among the hand's contact_links")
         return self
 

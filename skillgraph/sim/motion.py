@@ -229,8 +229,8 @@ class _Checks:
         self.model = world.model
         self.free = CollisionChecker(world.model, obstacles, tip_rest_m=tip_rest_m)
         self.clear = CollisionChecker(world.model, obstacles, scene_margin_m=self.route_margin_m)
-        self.touch = (CollisionChecker(world.model, obstacles, touch_ok=touch, tip_rest_m=tip_rest_m)
-                      if touch else self.free)
+        self.touch = (CollisionChecker(world.model, obstacles, touch_ok=touch,
+                                       tip_rest_m=tip_rest_m) if touch else self.free)
         self._segments: dict[tuple, list[str]] = {}
 
     def config(self, q: np.ndarray, touching: bool = False) -> list[str]:
@@ -679,7 +679,8 @@ class GraspMotion(MotionBehaviour):
             # no pose clear of the table: the fingertips may rest on it (they yield); tried
             # second, since a hand that clears the table holds more often (lift_up/coke, bench
             # seeds 1000-1019: 16/20 with resting allowed from the start, 18/20 without)
-            self.say(f"no grasp clear of the table: resting the fingertips on it (<= {rest * 1000:.0f} mm)")
+            self.say("no grasp clear of the table: resting the fingertips on it "
+                     f"(<= {rest * 1000:.0f} mm)")
             checks = _Checks(w, touch=(p.obj,), tip_rest_m=rest)
             w.tip_rest_m = rest
             try:

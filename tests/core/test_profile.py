@@ -89,8 +89,8 @@ def test_good_profile_loads(write):
         ("fov_y_deg = 60", "fov_y_deg = 60\nzoom = 2", "cameras.head.zoom", "Extra inputs"),
         ("postures = {", 'fingertip_links = ["tip"]\npostures = {', "hands.right.fingertip_links",
          "'tip' is not a link"),
-        ("postures = {", 'contact_links = ["palm"]\nfingertip_links = ["f1"]\npostures = {', "hands.right",
-         "fingertip_links ['f1'] are not among the hand's contact_links"),
+        ("postures = {", 'contact_links = ["palm"]\nfingertip_links = ["f1"]\npostures = {',
+         "hands.right", "fingertip_links ['f1'] are not among the hand's contact_links"),
     ],
 )
 def test_bad_profile_names_file_field_and_value(write, old, new, field, problem):

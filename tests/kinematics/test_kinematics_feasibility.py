@@ -154,7 +154,8 @@ def _thumb_tip(model):
     radius of the thumb's round tip (the URDF's sphere)."""
     prof = model.profile
     q = model.home_q()
-    for j, v in zip(prof.hands["right"].joints, prof.hands["right"].postures["top_open"], strict=True):
+    hand = prof.hands["right"]
+    for j, v in zip(hand.joints, hand.postures["top_open"], strict=True):
         q[model.index(j)] = v
     tip = model.frame_pose(q, "r_thumb_distal")
     return q, tip[:3, :3] @ np.array([0.0, -0.032, 0.0]) + tip[:3, 3], 0.009
@@ -164,7 +165,8 @@ def test_a_fingertip_may_rest_on_the_table_only_as_deep_as_allowed(model):
     q, centre, radius = _thumb_tip(model)
 
     def slab(name, dz):  # 3 x 3 cm under the thumb's tip, its top dz above the tip's bottom
-        return Obstacle.box(name, (0.03, 0.03, 0.02), (centre[0], centre[1], centre[2] - radius + dz - 0.01))
+        top = centre[2] - radius + dz
+        return Obstacle.box(name, (0.03, 0.03, 0.02), (centre[0], centre[1], top - 0.01))
 
     pressed = slab("table", 0.003)
     hits = CollisionChecker(model, [pressed]).contacts(q)  # the tip and its segment's box

@@ -107,5 +107,6 @@ def test_the_squashed_coke_in_the_middle_is_taken_with_the_thumb_resting_on_the_
     r = sg("run", "Hand me the squashed Coke", "--seed", "1", "--json")
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     result = json.loads(r.stdout)
-    assert [n["invocation"].split("(")[0] for n in result["report"]["nodes"]] == ["lift_up", "deliver"]
+    chain = [n["invocation"].split("(")[0] for n in result["report"]["nodes"]]
+    assert chain == ["lift_up", "deliver"]
     assert "Delivered(coke, hand)" in result["report"]["final_state"]

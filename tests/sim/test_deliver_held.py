@@ -158,13 +158,7 @@ def test_the_tilt_limit_is_a_route_filter_for_what_a_top_power_grasp_holds(world
 
 
 def test_a_route_goes_round_an_edge_the_filter_refuses():
-    from skillgraph.kinematics.ik import Target
-
-    world = SimWorld(load_robot("humanoid"), scene_spec("bar").only("coke", "fanta", "hand"), 0)
-    checks, start, _, _ = _hand_down_to_the_table(world)
-    start = motion._continue(world, "right", [Target.pose(_raised(world, start, 0.15))], start)
-    goal = motion._continue(world, "right", [Target.pose(_raised(world, start, 0.10, dy=0.15))],
-                            start)
+    world, checks, start, goal = _two_poses_above_the_table()
     assert motion._route(world, "right", start, goal, checks)[0] == [start, goal]  # straight
 
     def keeps(a, b):
@@ -180,6 +174,15 @@ def test_a_route_goes_round_an_edge_the_filter_refuses():
 def test_a_route_refused_only_by_the_filter_says_why():
     """With every edge refused and no search left, the route is empty and names the tilt (an
     empty reason made the deliver's tilt check index an empty route: desktop "I want Fanta")."""
+    world, checks, start, goal = _two_poses_above_the_table()
+    checks.searches = 0
+    route, problems = motion._route(world, "right", start, goal, checks, keeps=lambda a, b: False)
+    assert route == [] and problems == ["no way there keeps the held object within its carry tilt"]
+    world.close()
+
+
+def _two_poses_above_the_table():
+    """A fresh world, its checks, and two hand poses above the table 15 cm apart sideways."""
     from skillgraph.kinematics.ik import Target
 
     world = SimWorld(load_robot("humanoid"), scene_spec("bar").only("coke", "fanta", "hand"), 0)
@@ -187,10 +190,7 @@ def test_a_route_refused_only_by_the_filter_says_why():
     start = motion._continue(world, "right", [Target.pose(_raised(world, start, 0.15))], start)
     goal = motion._continue(world, "right", [Target.pose(_raised(world, start, 0.10, dy=0.15))],
                             start)
-    checks.searches = 0
-    route, problems = motion._route(world, "right", start, goal, checks, keeps=lambda a, b: False)
-    assert route == [] and problems == ["no way there keeps the held object within its carry tilt"]
-    world.close()
+    return world, checks, start, goal
 
 
 def _raised(world, q, dz, dy=0.0):
