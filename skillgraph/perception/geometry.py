@@ -166,8 +166,10 @@ def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float, offset: tuple[
     footprint; a tall one's is stretched away from the camera by its height. Across the viewing
     direction the near half of the shadow is as wide as the base (W); assuming the base is about
     as deep as it is wide (round cans, square tissues, roughly square crushed cans), the far top
-    edge stands W beyond the nearest point, and where its ray meets the table (the shadow's far
-    end) gives the height by similar triangles.
+    edge stands W/2 beyond the base's centre, and where its ray meets the table (the shadow's far
+    end) gives the height by similar triangles. Only the silhouette is read, so the height is that
+    of whatever casts the shadow's far end: a crushed can's top crease (about 3 cm up, bulging
+    past its 4 cm lid) reads 1-3 cm under its top.
     """
     v, u = np.nonzero(mask)
     u, v = u + offset[0], v + offset[1]
@@ -188,7 +190,7 @@ def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float, offset: tuple[
     # percentiles, not extremes: a few stray pixels must not move the footprint
     order = np.argsort(dep)
     dep_s, lat_s = dep[order], lat[order]
-    near, far_hit = _pct(dep_s, 0.5), _pct(dep_s, 99.5)
+    near, far_hit = _pct(dep_s, 0.5), _pct(dep_s, _FAR_PCT)
     # Fixed point: the nearest band of the shadow that is as deep as it is wide is the base. It
     # grows monotonically from a thin sliver, so the first fixed point is the base, not the
     # (wider, further) shadow of the top.
@@ -215,15 +217,28 @@ def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float, offset: tuple[
             k, base_xy, width = shallow
             height = float(cz * (1.0 - 1.0 / k))
             return (float(base_xy[0]), float(base_xy[1])), width, height, True, ratio
+    # the base lies within a few widths of the nearest point: look only there (see below)
+    bound = near + 3 * width + 0.01
+    nearby = order[:np.searchsorted(dep_s, bound, side="right")]
+    centre = _base_centre(pts, o[:2], view, nearby, bound)
+    # The far top edge: half the base's width beyond the base's centre, not a whole width beyond
+    # the shadow's nearest point. The two agree for a prism standing on its base, but the nearest
+    # point is where the lowest *outermost* part casts its shadow: a can's chamfered bottom, a
+    # crushed can's lowest fold bulging 1 cm above the table, a round base's front sliver all put
+    # it a few mm behind the base's front, and seen from above every mm the far top edge moves
+    # out takes about cz / far_hit (1-2) mm off the height (see ``_FAR_PCT``).
+    far_top = float(view @ (centre - o[:2])) + width / 2
     height = cz * (1.0 - far_top / far_hit) if far_hit > far_top else 0.0
     if round_outline and height < _BALL_MAX_READ_M:
         centre = _sphere_centre(pts, o[:2], view, cz)
-    else:
-        # the base lies within a few widths of the nearest point: look only there (see below)
-        bound = near + 3 * width + 0.01
-        nearby = order[:np.searchsorted(dep_s, bound, side="right")]
-        centre = _base_centre(pts, o[:2], view, nearby, bound)
     return (float(centre[0]), float(centre[1])), width, float(height), True, float(ratio)
+
+
+# The shadow's far end: this percentile of its points along the view. The far end of a round top
+# or a corner is a sliver of a few pixels; the 99.5th percentile cut 1-2 pixel rows off it (2-4 mm
+# on the table), which near the robot, seen steeply from above, read 4-8 mm too low. The mask is
+# its largest region (``describe``), so stray pixels apart from it are gone already.
+_FAR_PCT = 99.9
 
 
 # A ball: its outline in the image is a circle (a can's, a cup's are not, seen from above at an
