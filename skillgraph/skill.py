@@ -77,6 +77,10 @@ class Skill(ABC):
     # The parameter naming the scene object a learned policy is shown (its target channel):
     # what the key pose is set by (a grasp's object; a delivery's recipient).
     target_param: ClassVar[str] = "obj"
+    # Whether the learned policy is also given the arm's joints as they are when the skill
+    # starts (``RASNetConfig.state_input``, the default of ``skillgraph train``): a key pose
+    # that depends on how the arm already holds something (a delivery, a pour).
+    state_input: ClassVar[bool] = False
     # How a world carries it out: a motion template name that worlds register handlers for.
     motion: ClassVar[str] = "symbolic"
 

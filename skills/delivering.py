@@ -16,6 +16,7 @@ class Deliver(Skill):
     motion = "deliver"
     checkpoint = "deliver"
     target_param = "to"  # the handover pose is set by where the hand is, not by the held object
+    state_input = True   # ... and by how the arm holds it (thumb up or down, its posture)
 
     def preconditions(self, p: DeliverParams):
         return [Holding(p.arm, p.obj), Present(p.to)]

@@ -15,6 +15,7 @@ class Pour(Skill):
     Params = PourParams
     motion = "pour"
     checkpoint = "pour"
+    state_input = True   # the pouring pose depends on how the arm holds the bottle
 
     def preconditions(self, p: PourParams):
         return [Holding(p.arm, p.obj), Present(p.into), ShapeIs(p.into, "container")]

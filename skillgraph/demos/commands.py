@@ -126,6 +126,9 @@ def train_cmd(
         "--labels", help="nominal: the demonstrator's clutter-free key pose (the run-time "
         "search turns it away from clutter); executed: the one it took; auto (default): "
         "nominal where every episode records it.")] = "auto",
+    state: Annotated[bool | None, typer.Option(
+        "--state/--no-state", help="Also give the network the arm's joints as they are when "
+        "the skill starts (default: the skill's state_input: deliver and pour).")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Train a skill's RASNet-GMM checkpoint on collected demonstrations."""
@@ -149,12 +152,13 @@ def train_cmd(
         warnings.simplefilter("always")
         res, d = train_skill(skill, robot, data, out_dir, demos, epochs, resume, overwrite,
                              config=config, progress=not as_json, input=input,
-                             targets=targets, labels=labels)
+                             targets=targets, labels=labels, state=state)
     for w in caught:
         err.print(f"[yellow]warning: {w.message}[/]", highlight=False)
     m = res.policy.meta.metrics
     summary = {"checkpoint": str(res.checkpoint), "demos": len(d.dataset), "data": str(d.root),
-               "joints": d.joint_names, "labels": d.labels, "epochs_run": res.epochs_run,
+               "joints": d.joint_names, "labels": d.labels,
+               "state_input": res.policy.meta.model.state_input, "epochs_run": res.epochs_run,
                "best_epoch": res.best_epoch,
                "best_val_loss": res.best_val_loss, "stopped_early": res.stopped_early,
                "val_rmse_rad": m.get("val_rmse_rad"), "seconds": res.seconds,

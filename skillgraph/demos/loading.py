@@ -31,7 +31,9 @@ class Demos(NamedTuple):
     """A loaded dataset.
 
     Attributes:
-        dataset: frames (N, H, W, 3) uint8 and targets (N, D) rad, ids ``seed-XXXXXX``.
+        dataset: frames (N, H, W, 3) uint8 and targets (N, D) rad, ids ``seed-XXXXXX``;
+            its ``states`` are the same joints when the skill started (a ``state_input``
+            model's input; training leaves them out otherwise).
         joint_names: the D joints of the targets.
         seeds: the scene seed of each sample.
         episodes: each sample's ``episode.json``.
@@ -103,16 +105,18 @@ def load_demos(root: str | Path, skill: str | None = None, robot: str | None = N
                            "of reach); collect again or train on the executed poses")
     joints = target_joints(episodes)
     targets = np.empty((len(files), len(joints)))
+    states = np.empty(targets.shape)
     mask = np.zeros(targets.shape, bool)
     for i, e in enumerate(episodes):
         mask[i] = [j in e.key_pose.joint_names for j in joints]
-        missing = [j for j in joints if j not in e.key_config]
+        missing = [j for j in joints if j not in e.key_config or j not in e.start_config]
         if missing:
             raise DatasetError(f"{root}: episode seed {e.seed} lacks joint {missing[0]!r}")
+        states[i] = [e.start_config[j] for j in joints]
         config = dict(e.key_config)
         if labels == "nominal":
             config.update(zip(e.nominal_pose.joint_names, e.nominal_pose.q_rad, strict=True))
         targets[i] = [config[j] for j in joints]
     ds = DemoDataset(np.stack([f.frame for f in files]), targets,
-                     ids=tuple(r.episode for r in kept), mask=mask)
+                     ids=tuple(r.episode for r in kept), mask=mask, states=states)
     return Demos(ds, joints, [r.seed for r in kept], episodes, m, root, labels)

@@ -127,12 +127,16 @@ def mirror_demos(d: Demos, profile, canonical: str | None = None) -> tuple[Demos
     # or nominal), the moving arm's columns taken; from key_config the nominal labels were lost
     column = {j: k for k, j in enumerate(d.joint_names)}
     targets = np.empty((len(ds), len(names)))
+    states = None if ds.states is None else np.empty(targets.shape)
     for i, e in enumerate(d.episodes):
         own = names if e.arm == canonical else other_names
         targets[i] = [ds.targets[i][column[j]] for j in own]
+        if states is not None:   # the moving arm's start, as the same values mirrored
+            states[i] = [ds.states[i][column[j]] for j in own]
         if e.arm != canonical:
             frames[i] = frames[i][:, ::-1]
             if regions is not None:
                 regions[i] = regions[i][:, ::-1]
-    out = dataclasses.replace(ds, frames=frames, targets=targets, mask=None, regions=regions)
+    out = dataclasses.replace(ds, frames=frames, targets=targets, mask=None, regions=regions,
+                              states=states)
     return d._replace(dataset=out, joint_names=names), {other: other_names}

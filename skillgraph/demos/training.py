@@ -147,7 +147,7 @@ def subset(d: Demos, keep: list[int]) -> Demos:
     ds = d.dataset
     take = np.asarray(keep, dtype=int)
     fields = {f: (None if getattr(ds, f) is None else getattr(ds, f)[take])
-              for f in ("frames", "targets", "mask", "regions")}
+              for f in ("frames", "targets", "mask", "regions", "states")}
     ids = None if ds.ids is None else tuple(ds.ids[i] for i in keep)
     return d._replace(dataset=dataclasses.replace(ds, ids=ids, **fields),
                       seeds=[d.seeds[i] for i in keep], episodes=[d.episodes[i] for i in keep])
@@ -157,7 +157,8 @@ def train_skill(skill: str, robot: str = "humanoid", data_dir: str | Path | None
                 out_dir: str | Path | None = None, demos: int | None = None,
                 epochs: int = 300, resume: bool = False, overwrite: bool = False,
                 config=None, train_config=None, progress: bool = True,
-                input: str = "grounded", targets: str = "auto", labels: str = "auto"):
+                input: str = "grounded", targets: str = "auto", labels: str = "auto",
+                state: bool | None = None):
     """Train ``skill``'s checkpoint for ``robot`` on collected demonstrations.
 
     Args:
@@ -184,6 +185,9 @@ def train_skill(skill: str, robot: str = "humanoid", data_dir: str | Path | None
         labels: the moving arm's targets (``skillgraph.demos.loading``): ``nominal``, the
             demonstrator's clutter-free key pose; ``executed``, the one it took; ``auto``
             (default): ``nominal`` where every episode records it.
+        state: give the network the arm's joints as they were when the skill started
+            (``RASNetConfig.state_input``); default: the skill's ``Skill.state_input``
+            (deliver and pour). It replaces ``config.state_input``.
 
     Returns:
         ``(TrainResult, Demos)``.
@@ -208,7 +212,9 @@ def train_skill(skill: str, robot: str = "humanoid", data_dir: str | Path | None
     out = Path(out_dir) if out_dir is not None else default_out(sk, profile.name)
     _check_out(out, overwrite)
     d: Demos = load_demos(data, skill=skill, robot=profile.name, limit=demos, labels=labels)
-    cfg = (config or model_preset).model_copy(update={"output_dim": len(d.joint_names)})
+    state = getattr(sk, "state_input", False) if state is None else state
+    cfg = (config or model_preset).model_copy(update={"output_dim": len(d.joint_names),
+                                                      "state_input": bool(state)})
     cfg = RASNetConfig.model_validate(cfg.model_dump())
     tcfg = (train_config or train_preset).model_copy(update={"epochs": epochs})
     tcfg = TrainConfig.model_validate(tcfg.model_dump())

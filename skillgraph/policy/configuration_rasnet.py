@@ -169,6 +169,15 @@ class RASNetConfig(BaseModel):
         "network learns what the frame adds to it. Measured on the grippers' side_grasp "
         "demos, ridge from the centroid alone misses the can's axis by 0.5-0.9 cm on unseen "
         "scenes where the head, given the same centroid, learned a fit 1.9-2.8 cm off")
+    state_input: bool = Field(
+        False, description="proprioception, beyond the paper: the predicted joints as they "
+        "are when the skill starts (output_dim values, radians) are given to the head's "
+        "linear layer beside its other features, and to the centroid prior's fit. A key pose "
+        "that depends on how the arm already holds something is not a function of the frame: "
+        "the humanoid's handover is reached from a side grasp taken thumb up or thumb down "
+        "(wrist roll about -1.7 or +1.9 rad, shoulder yaw 1.3 or -0.15), the same frame either "
+        "way, and the arm's five-constraint target leaves a one-parameter family of joint "
+        "solutions the demonstrator's IK picks from where the arm starts")
     head_norm: bool = Field(
         False, description="standardise the linear layer's inputs (BatchNorm1d without "
         "affine parameters): keypoint coordinates and the target centroid vary by a few "
@@ -211,6 +220,17 @@ class RASNetConfig(BaseModel):
         if self.centroid_prior and self.head_target != "centroid":
             raise ValueError("centroid_prior needs head_target centroid")
         return self
+
+    @property
+    def extra_features(self) -> int:
+        """Count the values the head's linear layer and the prior get beside the pooled features.
+
+        The target's centroid features (``head_target="centroid"``), then the state.
+        """
+        n_moments = 4 if self.centroid_anchor == "mean" else 3
+        monomials = sum(d + 1 for d in range(2, self.centroid_degree + 1))
+        centroid = (n_moments + monomials) * (self.head_target == "centroid")
+        return centroid + self.output_dim * self.state_input
 
     @property
     def input_channels(self) -> int:

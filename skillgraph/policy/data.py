@@ -35,6 +35,8 @@ class DemoDataset:
         ids: Optional per-sample names (episode ids), length N.
         mask: Optional (N, D) bool, True where the target value was demonstrated (default: all).
         regions: Optional (N, H, W) float32 in [0, 1], the target object's region per frame.
+        states: Optional (N, D) float, radians: the targets' joints as they were when the skill
+            started (the input of a ``state_input`` model).
 
     """
 
@@ -43,6 +45,7 @@ class DemoDataset:
     ids: tuple[str, ...] | None = None
     mask: np.ndarray | None = None
     regions: np.ndarray | None = None
+    states: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         f, t = self.frames, self.targets
@@ -73,6 +76,13 @@ class DemoDataset:
                 raise PolicyInputError("dataset regions", f"a {f.shape[:3]} array in [0, 1]",
                                        _describe(r))
             object.__setattr__(self, "regions", np.clip(r.astype(np.float32), 0.0, 1.0))
+        if self.states is not None:
+            st = self.states
+            if not (isinstance(st, np.ndarray) and st.shape == t.shape):
+                raise PolicyInputError("dataset states", f"a {t.shape} array (the targets' "
+                                       "joints at the start)", _describe(st))
+            if not np.isfinite(st).all():
+                raise PolicyInputError("dataset states", "finite values", "NaN or inf")
 
     def __len__(self) -> int:
         return self.frames.shape[0]
@@ -212,4 +222,6 @@ def dataset_hash(dataset: DemoDataset) -> str:
         h.update(b"mask" + np.packbits(dataset.mask).tobytes())
     if dataset.regions is not None:
         h.update(b"regions" + np.ascontiguousarray(dataset.regions, dtype=np.float32).tobytes())
+    if dataset.states is not None:
+        h.update(b"states" + np.ascontiguousarray(dataset.states, dtype=np.float64).tobytes())
     return "sha256:" + h.hexdigest()

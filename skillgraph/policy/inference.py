@@ -528,16 +528,19 @@ class InferenceRASNet:
                                         align_corners=False))
         return proj1(f1).add_(proj2(up(f2))).add_(up(f3), alpha=a3)
 
-    def head(self, fused: Map, target: Tensor | None) -> Tensor:
+    def head(self, fused: Map, target: Tensor | None, state: Tensor | None = None) -> Tensor:
         """ActionHead (and the centroid prior) on F_f: conv, pool, one linear layer."""
         net = self.net
-        fused, extra = net.head_inputs(to_nchw(fused), target)
+        fused, extra = net.head_inputs(to_nchw(fused), target, state)
         z = net.head.pool_features(to_nchw(self.head_conv(to_map(fused))))
         out = self.readout(z if extra is None else torch.cat([z, extra], dim=1))
         return out if net.prior is None else out + net.prior(extra)
 
-    def __call__(self, x: Tensor) -> Tensor:
+    def __call__(self, x: Tensor, state: Tensor | None = None) -> Tensor:
         self.net.check_input(x)
+        if self.config.state_input:   # before the network's work, as the reference path fails
+            self.net.check_state(state, x.shape[0])
         f1, f2, f3 = self.features(x)
         fused = self.fuse(f1, f2, f3) if self.fusion is not None else f3
-        return self.head(fused, x[:, 3:4] if self.config.head_target != "none" else None)
+        return self.head(fused, x[:, 3:4] if self.config.head_target != "none" else None,
+                         state)

@@ -213,9 +213,7 @@ class RASNet(nn.Module):
             head_size = config.stage_size(NUM_STAGES - 1)
             head_size = (head_size[0] // 2, head_size[1] // 2)   # F_3's size
         self.head_size = head_size
-        n_moments = 4 if config.centroid_anchor == "mean" else 3
-        n_extra = ((n_moments + _n_monomials(config.centroid_degree))
-                   * (config.head_target == "centroid"))
+        n_extra = config.extra_features
         self.head = ActionHead(config.channels[3] + (config.head_target == "map"), head_size,
                                config, extra_features=n_extra)
         self.prior = None
@@ -255,15 +253,17 @@ class RASNet(nn.Module):
         f3 = self.stages[2](f2)
         return StageFeatures(f0, f1, f2, f3)
 
-    def forward_head(self, feats: StageFeatures, target: Tensor | None = None) -> Tensor:
-        """F_1..F_3 (and, with ``head_target``, the input's target channel) -> a_in."""
+    def forward_head(self, feats: StageFeatures, target: Tensor | None = None,
+                     state: Tensor | None = None) -> Tensor:
+        """F_1..F_3 (and the target channel, the joints now, as the config has them) -> a_in."""
         fused = self.fusion(feats.f1, feats.f2, feats.f3) if self.fusion is not None else feats.f3
-        fused, extra = self.head_inputs(fused, target)
+        fused, extra = self.head_inputs(fused, target, state)
         out = self.head(fused, extra)
         return out if self.prior is None else out + self.prior(extra)
 
-    def head_inputs(self, fused: Tensor, target: Tensor | None) -> tuple[Tensor, Tensor | None]:
-        """F_f and the target channel -> the head's map and its extra features (or None)."""
+    def head_inputs(self, fused: Tensor, target: Tensor | None, state: Tensor | None = None
+                    ) -> tuple[Tensor, Tensor | None]:
+        """F_f, the target channel and the state -> the head's map and extra features (or None)."""
         mode, extra = self.config.head_target, None
         if mode != "none" and target is None:
             raise ValueError("head_target: forward_head needs the input's target channel")
@@ -271,7 +271,20 @@ class RASNet(nn.Module):
             fused = torch.cat([fused, F.adaptive_avg_pool2d(target, self.head_size)], dim=1)
         elif mode == "centroid":
             extra = self.centroid_features(target)
+        if self.config.state_input:
+            self.check_state(state, fused.shape[0])
+            extra = state.to(fused.dtype) if extra is None else torch.cat(
+                [extra, state.to(extra.dtype)], dim=1)
         return fused, extra
+
+    def check_state(self, state: Tensor | None, batch: int) -> None:
+        """Raise ValueError unless ``state`` is (batch, output_dim) (a ``state_input`` net)."""
+        d = self.config.output_dim
+        if state is None:
+            raise ValueError(f"this RASNet takes the state (its {d} joints as they are now, "
+                             "state_input): forward(x, state)")
+        if state.ndim != 2 or tuple(state.shape) != (batch, d):
+            raise ValueError(f"state must be ({batch}, {d}); got {tuple(state.shape)}")
 
     def centroid_features(self, target: Tensor) -> Tensor:
         """(B, 1, H, W) target channel -> (B, E): its moments and the anchor's monomials."""
@@ -284,11 +297,14 @@ class RASNet(nn.Module):
                                                          self.config.centroid_degree)], 1)
         return extra
 
-    def forward(self, x: Tensor) -> Tensor:
+    def forward(self, x: Tensor, state: Tensor | None = None) -> Tensor:
+        """(B, input_channels, H, W) [and, with ``state_input``, (B, output_dim)] -> a_in."""
+        if state is not None and not self.config.state_input:
+            raise ValueError("this RASNet takes no state (state_input is off)")
         if inference_path(self) and self._cpu_float32(x):
-            return self.inference_form()(x)
+            return self.inference_form()(x, state)
         target = x[:, 3:4] if self.config.head_target != "none" else None
-        return self.forward_head(self.forward_features(x), target)
+        return self.forward_head(self.forward_features(x), target, state)
 
     def __getstate__(self) -> dict:
         # The inference form's cache (oneDNN-packed weights, which have no storage to copy) is
@@ -315,11 +331,6 @@ class RASNet(nn.Module):
             with torch.inference_mode(False), torch.no_grad():   # plain tensors, as in attention
                 self._inference = cache = (tensors, key, InferenceRASNet(self))
         return cache[2]
-
-
-def _n_monomials(degree: int) -> int:
-    """Monomials of x and y of degree 2..``degree``: 3 of degree 2, 4 of degree 3."""
-    return sum(d + 1 for d in range(2, degree + 1))
 
 
 def centroid_monomials(xy: Tensor, degree: int) -> Tensor:

@@ -108,6 +108,11 @@ class RASNetPolicy:
         """Whether the input contract has a target channel (``predict`` then needs ``target``)."""
         return self.contract.target != "none"
 
+    @property
+    def needs_state(self) -> bool:
+        """Whether predictions need the joints as they are now (``RASNetConfig.state_input``)."""
+        return self.meta.model.state_input
+
     def preprocess(self, frames: np.ndarray, regions: np.ndarray | None = None) -> torch.Tensor:
         """(N, H, W, 3) uint8 RGB at any size -> (N, C, h, w) network input.
 
@@ -199,21 +204,44 @@ class RASNetPolicy:
             rgb = np.ascontiguousarray(rgb[:, ::-1])
         return torch.cat([self._image_input(rgb[None]), torch.from_numpy(small)[None, None]], 1)
 
-    def predict_a_in(self, frames: np.ndarray, regions: np.ndarray | None = None) -> np.ndarray:
-        """Predict a_in for a batch, (N, H, W, 3) uint8 -> (N, D) radians, without the GMM."""
-        check_frames(frames)
-        return self._a_in(lambda: self.preprocess(frames, regions))
+    def predict_a_in(self, frames: np.ndarray, regions: np.ndarray | None = None,
+                     states: np.ndarray | None = None) -> np.ndarray:
+        """Predict a_in for a batch, (N, H, W, 3) uint8 -> (N, D) radians, without the GMM.
 
-    def _a_in(self, network_input) -> np.ndarray:
+        ``states`` (N, D) radians: the joints now, for a checkpoint with the state input.
+        """
+        check_frames(frames)
+        return self._a_in(lambda: self.preprocess(frames, regions),
+                          self._state_tensor(states, len(frames)))
+
+    def _state_tensor(self, states, n: int) -> torch.Tensor | None:
+        """Return the state input as the network takes it; None for a network without one."""
+        if not self.needs_state:
+            if states is not None:
+                raise PolicyInputError("state", "none (this checkpoint has no state input)",
+                                       "a state")
+            return None
+        d = len(self.joint_names)
+        if states is None:
+            raise PolicyInputError("state", f"the {d} joints as they are now (this checkpoint "
+                                   "was trained with the state input)", "none")
+        st = np.asarray(states, dtype=np.float64)
+        if st.shape != (n, d) or not np.isfinite(st).all():
+            raise PolicyInputError("state", f"({n}, {d}) finite radians",
+                                   f"shape {st.shape}")
+        return torch.from_numpy(st.astype(np.float32))
+
+    def _a_in(self, network_input, state: torch.Tensor | None = None) -> np.ndarray:
         """Run ``network_input()`` and the network with the policy's threads: (N, D) radians."""
         # The preprocessing's torch ops too: at two threads under load its few small ops were
         # measured at ~30 ms (each waits for the descheduled second thread), at one 0.1 ms.
         with torch_threads(self.threads), torch.inference_mode():
-            out = self.model(network_input()).double().numpy()
+            out = self.model(network_input(), state).double().numpy()
         return out * self._std + self._mean
 
     def predict(self, rgb: np.ndarray, mode: str | None = None, *, target=None,
-                known: dict[str, float] | None = None, mirror: bool = False) -> Prediction:
+                known: dict[str, float] | None = None, mirror: bool = False,
+                state: dict[str, float] | None = None) -> Prediction:
         """One head-camera frame -> the skill's key-pose joint configuration.
 
         Args:
@@ -229,26 +257,31 @@ class RASNetPolicy:
             mirror: Flip the frame and the target left-right before the network sees them:
                 the key pose of an arm in ``meta.mirrored_arms`` (the values are then that
                 arm's joints, in the order of its list there; see :meth:`joints_for`).
+            state: Every predicted joint as it is now (by the names the prediction stands for:
+                ``joint_names``, or with ``mirror`` the mirrored arm's), for a checkpoint with
+                the state input (:attr:`needs_state`).
 
         Raises:
-            PolicyInputError: ``rgb`` is not an (H, W, 3) uint8 array, a target is missing or
-                not wanted, or ``known`` names a joint the policy lacks.
+            PolicyInputError: ``rgb`` is not an (H, W, 3) uint8 array, a target or the state
+                is missing or not wanted, or ``known`` or ``state`` names a joint the policy
+                lacks.
             OutOfDistributionError: ``gate`` mode refused a_in.
 
         """
         check_frame(rgb)
         a_in = None
+        states = None if state is None else self._state_row(state, mirror)
         with torch_threads(self.threads):
             x = self._box_input(rgb, target, mirror)
         if x is not None:
-            a_in = self._a_in(lambda: x)[0]
+            a_in = self._a_in(lambda: x, self._state_tensor(states, 1))[0]
         else:
             regions = None if target is None and not self.needs_target else (
                 self.region(rgb, target)[None] if target is not None else None)
             if mirror:
                 rgb = np.ascontiguousarray(rgb[:, ::-1])
                 regions = None if regions is None else np.ascontiguousarray(regions[:, :, ::-1])
-            a_in = self.predict_a_in(rgb[None], regions)[0]
+            a_in = self.predict_a_in(rgb[None], regions, states)[0]
         idx = self._known_index(known)
         for i, v in idx:
             a_in[i] = v
@@ -272,6 +305,20 @@ class RASNetPolicy:
             if want <= set(names):
                 return list(names), True
         return None
+
+    def _state_row(self, state: dict[str, float], mirror: bool) -> np.ndarray:
+        """``state`` by joint name -> (1, D) in the network's order.
+
+        Mirrored: the other arm's values as they are, which the symmetry makes the same.
+        """
+        names = self.joint_names
+        if mirror:
+            names = next(iter(self.meta.mirrored_arms.values()), names)
+        missing = [j for j in names if j not in state]
+        if missing:
+            raise PolicyInputError("state", f"a value for each of {', '.join(names)}",
+                                   f"none for {missing[0]!r}")
+        return np.array([[float(state[j]) for j in names]])
 
     def _known_index(self, known: dict[str, float] | None) -> list[tuple[int, float]]:
         names = self.joint_names

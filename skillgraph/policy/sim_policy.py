@@ -5,13 +5,15 @@ world, check)``. It renders the world's head camera, predicts the joint vector w
 checkpoint (RASNet, then the GMM refinement; the joints of the other arms are given to it as
 known, where they are now; a checkpoint whose input has a target channel gets the skill's object
 grounded in the frame as in training, ``skillgraph.policy.grounding``; a checkpoint trained on
-mirrored demonstrations predicts for the other arm on the flipped frame, ``mirrored_arms``),
-puts the predicted joints of the arm the skill runs on into the current configuration, and has
+mirrored demonstrations predicts for the other arm on the flipped frame, ``mirrored_arms``;
+a checkpoint with the state input gets every joint it predicts as it is now), puts the predicted
+joints of the arm the skill runs on into the current configuration, and has
 the motion check that configuration (the motion fills its plan from the check). When the check
 refuses a side grasp, ``search="yaw"`` (the default) tries the same grasp turned about the
 predicted object's axis and raised or lowered a little, as the demonstrator does, and takes
 the first the check accepts (``_turned``); a grasp from above is turned about the vertical
-through its grasp point and only raised. A refused check raises
+through its grasp point and only raised, a delivery about the vertical through the hand's
+grasp frame (the held object stays upright) and only raised. A refused check raises
 :class:`~skillgraph.errors.InfeasibleError` with the check's reasons; a missing or mismatched
 checkpoint raises :class:`~skillgraph.errors.CheckpointError`. It never falls back to another
 policy or a default pose for a learned skill; a skill declared with ``checkpoint = None`` (a
@@ -130,6 +132,10 @@ class RASNetSimPolicy:
     # a grasp from above: only up (most refused lift_up proposals had the thumb tip a few mm in
     # the table); the turn is about the vertical through the grasp point above the object
     HEIGHT_STEPS_TOP_M = (0.0, 0.006, 0.012)
+    # a delivery: the held object turned about the vertical through the hand's grasp frame (on
+    # a held can's axis, so it stays upright where it was put: the demonstrator's own free turn,
+    # ``ExpertPolicy.deliver_candidates``) and raised as the demonstrator raises it
+    HEIGHT_STEPS_CARRY_M = (0.0, 0.015, 0.03)
 
     def __init__(self, checkpoints: dict | None = None, gmm_mode: str | None = None,
                  search: str = "yaw"):
@@ -227,9 +233,13 @@ class RASNetSimPolicy:
         known = {n: float(q[world.model.index(j)]) for n, j in zip(policy.joint_names, names,
                                                                     strict=True)
                  if j not in joints}
+        # a checkpoint with the state input is given every joint it predicts as it is now
+        state = ({j: float(q[world.model.index(j)]) for j in names} if policy.needs_state
+                 else None)
         try:
             pred = policy.predict(obs.rgb, mode=self.gmm_mode, known=known, mirror=mirror,
-                                  target=self._target(policy, skill, params, obs, world))
+                                  target=self._target(policy, skill, params, obs, world),
+                                  state=state)
         except (OutOfDistributionError, GroundingError) as e:
             raise InfeasibleError(f"{what} (rasnet proposal)", [str(e)]) from None
         self.last = pred
@@ -240,9 +250,12 @@ class RASNetSimPolicy:
         problems = check(arm, None, None, q)
         turned = (0.0, 0.0)
         approach = getattr(skill, "approach", None)
-        if problems and self.search == "yaw" and approach in ("side", "top"):
-            frame = world.profile.arms[arm].grasp(skill.name, approach).frame
-            heights = self.HEIGHT_STEPS_M if approach == "side" else self.HEIGHT_STEPS_TOP_M
+        carry = skill.motion == "deliver"
+        if problems and self.search == "yaw" and (approach in ("side", "top") or carry):
+            frame = (world.profile.arms[arm].ee_frame if carry
+                     else world.profile.arms[arm].grasp(skill.name, approach).frame)
+            heights = (self.HEIGHT_STEPS_CARRY_M if carry else
+                       self.HEIGHT_STEPS_M if approach == "side" else self.HEIGHT_STEPS_TOP_M)
             turns = self._turned(world, arm, joints, q, frame, heights)
             for deg, dz, q_alt in itertools.islice(turns, self.MAX_CHECKED - 1):
                 if not check(arm, None, None, q_alt):

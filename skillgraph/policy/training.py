@@ -159,13 +159,16 @@ def _param_groups(model: RASNet, tcfg: TrainConfig) -> list[dict]:
 
 
 def fit_centroid_prior(model: RASNet, regions: torch.Tensor, targets: torch.Tensor,
-                       mask: torch.Tensor | None = None, ridge: float = 1e-2) -> None:
+                       mask: torch.Tensor | None = None, ridge: float = 1e-2,
+                       states: torch.Tensor | None = None) -> None:
     """Set ``model.prior`` to the ridge fit of ``targets`` on the centroid features.
 
     ``regions`` (N, 1, H, W) are the target channel at the network's input size, ``targets``
     (N, D) the normalised joint targets, ``mask`` (N, D) which of them are demonstrated (a
-    two-arm dataset fits each arm's joints on that arm's samples). Features are standardised
-    for the solve and the weights mapped back, so the prior reads the raw features.
+    two-arm dataset fits each arm's joints on that arm's samples), ``states`` (N, D) the joints
+    at the start, for a ``state_input`` model (the prior reads them after the centroid
+    features). Features are standardised for the solve and the weights mapped back, so the
+    prior reads the raw features.
     """
     if model.prior is None:
         raise ValueError("fit_centroid_prior: the model has no centroid prior "
@@ -173,6 +176,9 @@ def fit_centroid_prior(model: RASNet, regions: torch.Tensor, targets: torch.Tens
     with torch.no_grad():
         f = torch.cat([model.centroid_features(regions[i:i + 64])
                        for i in range(0, len(regions), 64)]).double().numpy()
+    if model.config.state_input:
+        model.check_state(states, len(f))
+        f = np.hstack([f, states.double().numpy()])
     y = targets.double().numpy()
     m = np.ones(y.shape, bool) if mask is None else mask.numpy().astype(bool)
     mu, sd = f.mean(axis=0), f.std(axis=0)
@@ -198,7 +204,8 @@ def _train_epoch(model: RASNet, opt: torch.optim.Optimizer, data: _Data, lr: flo
     for g in opt.param_groups:
         g["lr"] = lr * g.get("lr_scale", 1.0)
     model.train()
-    x_tr, y_tr, m_tr, r_tr = data.x_train, data.y_train, data.m_train, data.r_train
+    x_tr, y_tr, m_tr, r_tr, s_tr = (data.x_train, data.y_train, data.m_train, data.r_train,
+                                    data.s_train)
     perm = torch.randperm(len(x_tr), generator=gen)
     if len(perm) % tcfg.batch_size == 1 and len(perm) > 1:
         perm = perm[:-1]   # BatchNorm cannot train on a batch of one; reshuffled next epoch
@@ -209,7 +216,8 @@ def _train_epoch(model: RASNet, opt: torch.optim.Optimizer, data: _Data, lr: flo
                       tcfg.image_std)
         if r_tr is not None:           # the target channel is geometry: never jittered
             x = torch.cat([x, r_tr[idx]], dim=1)
-        loss = rasnet_loss(model(x), y_tr[idx], None if m_tr is None else m_tr[idx])
+        out = model(x, None if s_tr is None else s_tr[idx])
+        loss = rasnet_loss(out, y_tr[idx], None if m_tr is None else m_tr[idx])
         opt.zero_grad(set_to_none=True)
         loss.backward()
         if tcfg.grad_clip:
@@ -220,13 +228,14 @@ def _train_epoch(model: RASNet, opt: torch.optim.Optimizer, data: _Data, lr: flo
 
 
 def _evaluate(model: RASNet, x: torch.Tensor, y: torch.Tensor, m: torch.Tensor | None,
-              batch: int) -> float:
+              batch: int, s: torch.Tensor | None = None) -> float:
     """Mean squared error over the (demonstrated) values of the evaluation split."""
     model.eval()
     err = cnt = 0.0
     with torch.inference_mode():
         for i in range(0, len(x), batch):
-            sq = (model(x[i:i + batch]) - y[i:i + batch]).square()
+            out = model(x[i:i + batch], None if s is None else s[i:i + batch])
+            sq = (out - y[i:i + batch]).square()
             w = torch.ones_like(sq) if m is None else m[i:i + batch].to(sq.dtype)
             err, cnt = err + float((sq * w).sum()), cnt + float(w.sum())
     return err / max(1.0, cnt)
@@ -329,7 +338,8 @@ def train(dataset: DemoDataset, config: RASNetConfig, out_dir: str | Path, *, ro
     torch.manual_seed(tcfg.seed)
     model = RASNet(config)
     if config.centroid_prior:
-        fit_centroid_prior(model, data.r_train, data.y_train, data.m_train, tcfg.prior_ridge)
+        fit_centroid_prior(model, data.r_train, data.y_train, data.m_train, tcfg.prior_ridge,
+                           data.s_train)
     opt = torch.optim.AdamW(_param_groups(model, tcfg), lr=tcfg.lr,
                             weight_decay=tcfg.weight_decay)
     gen = torch.Generator().manual_seed(tcfg.seed)
@@ -352,7 +362,8 @@ def train(dataset: DemoDataset, config: RASNetConfig, out_dir: str | Path, *, ro
             te = time.perf_counter()
             lr = lr_at(epoch, tcfg)
             loss = _train_epoch(model, opt, data, lr, tcfg, gen)
-            val = _evaluate(model, data.x_val, data.y_val, data.m_val, max(tcfg.batch_size, 16))
+            val = _evaluate(model, data.x_val, data.y_val, data.m_val, max(tcfg.batch_size, 16),
+                            data.s_val)
             rec = EpochRecord(epoch + 1, loss, val, lr, time.perf_counter() - te)
             history.append(rec)
             if val < state.best_val_loss - tcfg.min_delta:
@@ -401,6 +412,8 @@ class _Data(NamedTuple):
     m_train: torch.Tensor | None = None   # (N_train, D) bool: values the loss counts
     m_val: torch.Tensor | None = None
     r_train: torch.Tensor | None = None   # (N_train, 1, H, W) target channel, or None
+    s_train: torch.Tensor | None = None   # (N_train, D) joints at the start (state_input), rad
+    s_val: torch.Tensor | None = None
 
 
 def target_statistics(targets: np.ndarray, mask: np.ndarray, min_std: float
@@ -440,9 +453,16 @@ def _prepare_data(dataset: DemoDataset, config: RASNetConfig, tcfg: TrainConfig)
     x_ev = normalise(images[ev], tcfg.image_mean, tcfg.image_std)
     if regions is not None:
         x_ev = torch.cat([x_ev, regions[ev]], dim=1)
+    states = None
+    if config.state_input:
+        if dataset.states is None:
+            raise PolicyInputError("dataset states", "the joints at the start of every "
+                                   "demonstration (the model has state_input)", "none")
+        states = torch.from_numpy(np.asarray(dataset.states, dtype=np.float32))
     return _Data(images[tr], y[tr], x_ev, y[ev], tr, va, ev, mean, std,
                  None if m is None else m[tr], None if m is None else m[ev],
-                 None if regions is None else regions[tr])
+                 None if regions is None else regions[tr],
+                 None if states is None else states[tr], None if states is None else states[ev])
 
 
 def _make_policy(model: RASNet, dataset: DemoDataset, data: _Data, config: RASNetConfig,
@@ -490,7 +510,9 @@ def _metrics(policy: RASNetPolicy, dataset: DemoDataset, val_idx: np.ndarray,
     mask = dataset.target_mask[val_idx]
     regions = None if dataset.regions is None or not policy.needs_target else \
         dataset.regions[val_idx]
-    a_in = policy.predict_a_in(dataset.frames[val_idx], regions)
+    states = None if dataset.states is None or not policy.needs_state else \
+        dataset.states[val_idx]
+    a_in = policy.predict_a_in(dataset.frames[val_idx], regions, states)
     refined, refused = [], 0
     for a, t, m in zip(a_in, truth, mask, strict=True):
         a = a.copy()

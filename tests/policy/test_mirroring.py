@@ -145,3 +145,24 @@ def test_mirrored_targets_keep_the_labels_asked_for(tmp_path, labels):
     shift = 0.2 if labels == "nominal" else 0.0
     for i, seed in enumerate(d.seeds):
         assert m.dataset.targets[i] == pytest.approx(POOL.targets[seed] + shift)
+
+
+def test_a_refused_delivery_is_turned_about_the_vertical_keeping_the_held_object_upright():
+    world = RealWorld()
+    home = world.q_full()
+    p = make_policy(joints=RIGHT, skill="deliver")
+    p.meta = p.meta.model_copy(update={"target": p.meta.target.model_copy(update={
+        "mean": [home[world.model.index(j)] for j in RIGHT], "std": [1e-4] * 6})})
+    p._mean, p._std = np.asarray(p.meta.target.mean), np.asarray(p.meta.target.std)
+    ee = PROFILE.arms["right"].ee_frame
+    deliver = skills.get("deliver")
+    sim = RASNetSimPolicy({"deliver": p}, gmm_mode="none")
+    check = RefuseFirst(3)
+    kp = sim.key_pose(deliver, deliver.params({"obj": "fanta", "arm": "right"}), world, check)
+    assert (kp.info["yaw_turned_deg"], kp.info["raised_m"]) == (-15.0, 0.0)
+    t0 = world.model.frame_pose(check.calls[0], ee)
+    t1 = world.model.frame_pose(check.calls[-1], ee)
+    assert np.allclose(t1[:3, 3], t0[:3, 3], atol=2e-3)          # the hand where it was put
+    up = t0[:3, :3].T @ [0.0, 0.0, 1.0]                           # the held object's axis
+    assert np.allclose(t1[:3, :3] @ up, [0.0, 0.0, 1.0], atol=2e-3)
+    assert not np.allclose(t1[:3, :3], t0[:3, :3], atol=0.05)     # turned all the same
