@@ -193,8 +193,9 @@ def eval_cmd(
         help="rasnet (the checkpoint) or expert (the scripted demonstrator, for reference).")
     ] = "rasnet",
     search: Annotated[str, typer.Option(
-        "--search", help="yaw (default): when the check refuses a side grasp's proposal, turn "
-        "it about the predicted object axis in 15 deg steps; none: the proposal or nothing.")
+        "--search", help="yaw (default): when the check refuses a grasp's or a delivery's "
+        "proposal, turn it about the vertical through the predicted grasp point in 15 deg "
+        "steps; none: the proposal or nothing.")
     ] = "yaw",
     as_json: JsonOpt = False,
 ) -> None:

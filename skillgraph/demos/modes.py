@@ -100,7 +100,8 @@ def checkpoint_errors(root: str | Path, checkpoint: str | Path) -> dict:
         return model.frame_pose(q, profile.arms[e.arm].ee_frame)[:3, 3]
 
     regions = d.dataset.regions[val] if policy.needs_target else None
-    a_in = policy.predict_a_in(d.dataset.frames[val], regions)
+    states = d.dataset.states[val] if policy.needs_state else None
+    a_in = policy.predict_a_in(d.dataset.frames[val], regions, states)
     err, base, herr, hbase = [], [], [], []
     for n, i in enumerate(val):
         e = d.episodes[i]

@@ -162,7 +162,8 @@ def _sim_frame(policy) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
         region, ground = None, float("nan")
         if policy.needs_target:
             c = policy.contract
-            obj = "fanta" if policy.skill in ("side_grasp", "lift_up") else "tissue"
+            obj = {"side_grasp": "fanta", "lift_up": "fanta", "deliver": "hand"}.get(
+                policy.skill, "tissue")       # a delivery's target is its recipient
             t = time.perf_counter()
             try:
                 region = target_region(obs.rgb, obj, c.target, c.grounding, observation=obs,
@@ -226,11 +227,16 @@ def inference_rows(checkpoint: str | Path | None = None, calls: int = 200,
     torch.manual_seed(0)
     resnet = ResNet18Regressor(cfg.output_dim, in_channels=x.shape[1]).eval()
     model, gmm, mode = policy.model.eval(), policy.gmm, cfg.gmm.mode
-    a_in = policy.predict_a_in(rgb[None], regions)[0]
+    # a checkpoint with the state input is timed with its demonstrations' mean as the joints now
+    state = (dict(zip(policy.joint_names, policy._mean.tolist(), strict=True))
+             if policy.needs_state else None)
+    s = None if state is None else torch.tensor([list(state.values())], dtype=torch.float32)
+    a_in = policy.predict_a_in(rgb[None], regions,
+                               None if s is None else s.double().numpy())[0]
 
     def net(m):
         with torch.inference_mode(), torch_threads(policy.threads):
-            m(x)
+            m(x, s) if m is model and s is not None else m(x)
 
     def resnet_path():
         with torch_threads(policy.threads), torch.inference_mode():
@@ -243,7 +249,7 @@ def inference_rows(checkpoint: str | Path | None = None, calls: int = 200,
     h, w = rgb.shape[:2]
     shape = "x".join(map(str, x.shape[1:]))
     fns = {
-        "predict": (lambda: policy.predict(rgb, target=region),
+        "predict": (lambda: policy.predict(rgb, target=region, state=state),
                     f"RASNet-GMM predict(), {w}x{h} frame", "resnet_path"),
         "resnet_path": (resnet_path, "ResNet-18, same preprocessing", None),
         "rasnet": (lambda: net(model), f"RASNet network, {shape}", "resnet"),

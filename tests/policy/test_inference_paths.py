@@ -211,14 +211,19 @@ def test_shipped_checkpoint_fast_path_matches_reference(path):
     for i in range(3):
         regions[i, 60 + 20 * i:120 + 20 * i, 100 + 40 * i:160 + 40 * i] = 1.0
     x = policy.preprocess(frames, regions)
-    ref = _reference(policy.model, x)
+    # a checkpoint with the state input (the deliver's) gets joints near its demonstrations'
+    states = (policy._mean + 0.3 * rng.standard_normal((3, len(policy._mean)))
+              if policy.needs_state else None)
+    s = None if states is None else torch.from_numpy(states).float()
+    ref = _reference(policy.model, x, s)
     with torch.inference_mode():
-        fast = torch.cat([policy.model(x[i:i + 1]) for i in range(3)])
+        fast = torch.cat([policy.model(x[i:i + 1], None if s is None else s[i:i + 1])
+                          for i in range(3)])
     # within 1e-5 rad: the reference itself differs by ~1e-6 between 1 and 2 threads or batch 1
     # and batch 3 (float sums in another order); the inference form by up to ~4e-6 rad
     std = torch.from_numpy(policy._std).float()
     assert ((fast - ref) * std).abs().max() <= 1e-5
-    a_in = policy.predict_a_in(frames, regions)
+    a_in = policy.predict_a_in(frames, regions, states)
     assert np.abs(a_in - (ref.double().numpy() * policy._std + policy._mean)).max() <= 1e-5
 
 

@@ -27,12 +27,14 @@ def test_maps_images_to_outputs(size):
     assert y.shape == (2, 6) and torch.isfinite(y).all()
 
 
-def test_inference_benchmark_runs_on_a_shipped_checkpoint():
+@pytest.mark.parametrize("skill", ["side_grasp", "deliver"])   # deliver: with the state input
+def test_inference_benchmark_runs_on_a_shipped_checkpoint(skill):
     from skillgraph.policy.benchmark import default_checkpoint, inference_rows, inference_table
 
-    if not (default_checkpoint() / "config.json").is_file():
+    folder = default_checkpoint().parent / skill
+    if not (folder / "config.json").is_file():
         pytest.skip("no shipped checkpoint")
-    result = inference_rows(calls=2, warmup=1, frame="random")
+    result = inference_rows(folder, calls=2, warmup=1, frame="random")
     names = [r["name"] for r in result["rows"]]
     assert names[:4] == ["predict", "resnet_path", "rasnet", "resnet"]
     assert all(r["min_s"] > 0 and r["median_s"] >= r["min_s"] for r in result["rows"])
