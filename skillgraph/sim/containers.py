@@ -18,7 +18,7 @@ import pybullet
 from skillgraph.sim import _mesh
 from skillgraph.sim._mesh import Mesh, translation
 from skillgraph.sim.client import SimClient
-from skillgraph.sim.objects import RGBA, Part, Shapes, SimObject, Vec3, compound_shape
+from skillgraph.sim.objects import RGBA, Compound, Part, Shapes, SimObject, Vec3, compound_shape
 from skillgraph.sim.pose import quat_from_rpy
 
 
@@ -89,7 +89,7 @@ class Container(SimObject, ABC):
         col = client.cached(("shell", self), lambda: self._collision(client, outer))
         return self._mesh_shapes(client, mesh, palette, col)
 
-    def _collision(self, client: SimClient, outer: list[tuple[float, float]]) -> int:
+    def _collision(self, client: SimClient, outer: list[tuple[float, float]]) -> int | Compound:
         return compound_shape(client, self._wall_parts(outer) + self._extra_parts())
 
     def _wall_parts(self, outer: list[tuple[float, float]]) -> list[Part]:

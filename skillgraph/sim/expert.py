@@ -519,7 +519,7 @@ def _footprint_test(world, obj: str, gap_m: float = 0.01):
     sc = world.scene
 
     def radius(name: str) -> float:
-        lo, hi = sc.client.getAABB(sc.body(name))
+        lo, hi = sc.aabb(name)
         return 0.5 * max(hi[0] - lo[0], hi[1] - lo[1])
 
     mine = radius(obj)

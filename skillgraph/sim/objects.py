@@ -52,10 +52,26 @@ LEG_GREY: RGBA = (0.30, 0.30, 0.30, 1.0)
 FLOOR_GREY: RGBA = (0.40, 0.40, 0.42, 1.0)
 
 
-class Shapes(NamedTuple):
-    """PyBullet ids an object's body is made of; ``texture`` is None for plain-coloured shapes."""
+#: PyBullet keeps at most this many children of one compound collision shape and drops the rest
+#: without a word (``MAX_COMPOUND_COLLISION_SHAPES``): the pour bottle, 49 parts, had lost its
+#: shoulder, neck and a wall box, so the water left through the open top of its body; the cup
+#: and the mug had a gap in the wall, the bin nine of its 24 staves.
+MAX_COMPOUND_PARTS = 16
 
-    collision: int
+
+class Compound(NamedTuple):
+    """A collision shape of more parts than PyBullet's compound holds: one compound per chunk of
+    at most :data:`MAX_COMPOUND_PARTS` parts (``ids``), and how many parts each has."""
+
+    ids: tuple[int, ...]
+    parts: tuple[int, ...]
+
+
+class Shapes(NamedTuple):
+    """PyBullet ids an object's body is made of; ``texture`` is None for plain-coloured shapes.
+    ``collision`` is one shape id, or a :class:`Compound` the body carries on fixed links."""
+
+    collision: int | Compound
     visual: int
     texture: int | None
 
@@ -124,25 +140,43 @@ class SimObject(ABC):
 
         """
         shapes = self._shapes(client)
-        if shapes.collision < -1 or shapes.visual < -1:
+        col = shapes.collision
+        ids, parts = (col.ids, col.parts) if isinstance(col, Compound) else ((col,), (1,))
+        if min(ids) < -1 or shapes.visual < -1:
             raise BackendError(f"PyBullet could not create the shapes of {self.name!r}")
+        # chunks past the first ride on fixed links, each with its share of the mass; every
+        # link's inertial frame is the object's origin, as a single compound's is
+        mass = 0.0 if self.fixed else self.mass_kg
+        share = [mass * n / sum(parts) for n in parts]
+        extra = len(ids) - 1
         body = client.createMultiBody(
-            baseMass=0.0 if self.fixed else self.mass_kg,
-            baseCollisionShapeIndex=shapes.collision,
+            baseMass=share[0],
+            baseCollisionShapeIndex=ids[0],
             baseVisualShapeIndex=shapes.visual,
             basePosition=pose.position,
             baseOrientation=pose.orientation,
+            linkMasses=share[1:],
+            linkCollisionShapeIndices=list(ids[1:]),
+            linkVisualShapeIndices=[-1] * extra,
+            linkPositions=[[0.0, 0.0, 0.0]] * extra,
+            linkOrientations=[list(IDENTITY_QUAT)] * extra,
+            linkInertialFramePositions=[[0.0, 0.0, 0.0]] * extra,
+            linkInertialFrameOrientations=[list(IDENTITY_QUAT)] * extra,
+            linkParentIndices=[0] * extra,
+            linkJointTypes=[pybullet.JOINT_FIXED] * extra,
+            linkJointAxis=[[0.0, 0.0, 1.0]] * extra,
         )
         if body < 0:
             raise BackendError(f"PyBullet could not create the body of {self.name!r}")
-        client.changeDynamics(
-            body,
-            -1,
-            lateralFriction=self.friction,
-            rollingFriction=self.rolling_friction,
-            spinningFriction=self.spinning_friction,
-            restitution=self.restitution,
-        )
+        for link in range(-1, extra):
+            client.changeDynamics(
+                body,
+                link,
+                lateralFriction=self.friction,
+                rollingFriction=self.rolling_friction,
+                spinningFriction=self.spinning_friction,
+                restitution=self.restitution,
+            )
         if shapes.texture is not None:
             client.changeVisualShape(
                 body, -1, textureUniqueId=shapes.texture, rgbaColor=[1, 1, 1, 1]
@@ -152,7 +186,7 @@ class SimObject(ABC):
     # -- helpers for subclasses ----------------------------------------------------------------
 
     def _mesh_shapes(
-        self, client: SimClient, mesh: Mesh, palette: tuple[RGBA, ...], collision: int
+        self, client: SimClient, mesh: Mesh, palette: tuple[RGBA, ...], collision: int | Compound
     ):
         texture = client.cached(("texture", palette), lambda: _load_texture(client, palette))
         visual = client.cached(("visual", self), lambda: _mesh_visual(client, mesh))
@@ -188,16 +222,29 @@ class Part(NamedTuple):
     orientation: tuple[float, float, float, float] = IDENTITY_QUAT
 
 
-def compound_shape(client: SimClient, parts: list[Part]) -> int:
-    """Create one collision shape made of ``parts``; returns its id."""
-    return client.createCollisionShapeArray(
-        shapeTypes=[p.shape for p in parts],
-        halfExtents=[list(p.half_extents) for p in parts],
-        radii=[p.radius for p in parts],
-        lengths=[p.length for p in parts],
-        collisionFramePositions=[list(p.position) for p in parts],
-        collisionFrameOrientations=[list(p.orientation) for p in parts],
+def compound_shape(client: SimClient, parts: list[Part]) -> int | Compound:
+    """Create the collision shape made of ``parts``: its id, or a :class:`Compound` of several
+    where there are more parts than one PyBullet compound keeps."""
+    chunks = [parts[i : i + MAX_COMPOUND_PARTS] for i in range(0, len(parts), MAX_COMPOUND_PARTS)]
+    ids = tuple(
+        client.createCollisionShapeArray(
+            shapeTypes=[p.shape for p in chunk],
+            halfExtents=[list(p.half_extents) for p in chunk],
+            radii=[p.radius for p in chunk],
+            lengths=[p.length for p in chunk],
+            collisionFramePositions=[list(p.position) for p in chunk],
+            collisionFrameOrientations=[list(p.orientation) for p in chunk],
+        )
+        for chunk in chunks
     )
+    return ids[0] if len(ids) == 1 else Compound(ids, tuple(len(c) for c in chunks))
+
+
+def body_aabb(client: SimClient, body: int) -> tuple[np.ndarray, np.ndarray]:
+    """World axis-aligned bounds of a body over all its links (PyBullet's ``getAABB`` gives one
+    link's; a :class:`Compound` object's other chunks are on links)."""
+    boxes = [client.getAABB(body, link) for link in range(-1, client.getNumJoints(body))]
+    return (np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0))
 
 
 def part_mesh(part: Part, colour: int, n_colours: int) -> Mesh:

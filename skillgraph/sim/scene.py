@@ -29,7 +29,7 @@ from skillgraph.sim.catalog import make_object
 from skillgraph.sim.client import SimClient
 from skillgraph.sim.containers import Container
 from skillgraph.sim.furniture import Floor, Table
-from skillgraph.sim.objects import SimObject
+from skillgraph.sim.objects import SimObject, body_aabb
 from skillgraph.sim.pose import Pose, quat_from_rpy
 from skillgraph.sim.spec import (
     SCENES,
@@ -127,8 +127,7 @@ class Scene:
         PyBullet pads these by its collision margin (a few mm per side); :meth:`box_corners`
         gives the object's own geometry.
         """
-        lo, hi = self.client.getAABB(self[name].body)
-        return np.asarray(lo), np.asarray(hi)
+        return body_aabb(self.client, self[name].body)
 
     def box_corners(self, name: str) -> np.ndarray:
         """(8, 3) world corners of the object's own bounding box at its current pose (m)."""

@@ -41,3 +41,69 @@ def test_the_pour_scene_starts_with_water_in_the_bottle(workspace):
         assert _inside(scene, "bottle").all()
         up = scene.pose("bottle").rotation()[:, 2]
         assert up[2] > 0.999  # standing
+
+
+@pytest.mark.sim
+@pytest.mark.parametrize("item", ["cup", "bottle", "mug", "bin"])
+def test_a_container_keeps_every_collision_part(item):
+    """PyBullet's compound keeps 16 children and drops the rest silently: the bottle (49 parts)
+    had lost its shoulder and neck. Each part must be in the body, and the mass all there."""
+    from skillgraph.sim.catalog import CATALOG
+    from skillgraph.sim.pose import Pose
+
+    model = CATALOG[item]
+    outer = model.outer_profile()
+    expected = len(model._wall_parts(outer)) + len(model._extra_parts())
+    assert expected > 16  # else this test says nothing
+    with SimClient() as sim:
+        body = model.spawn(sim, Pose((0.0, 0.0, 1.0)))
+        links = range(-1, sim.getNumJoints(body))
+        assert sum(len(sim.getCollisionShapeData(body, k)) for k in links) == expected
+        assert sum(sim.getDynamicsInfo(body, k)[0] for k in links) == pytest.approx(model.mass_kg)
+
+
+@pytest.mark.sim
+def test_rays_from_inside_the_bottle_meet_its_wall_all_the_way_up():
+    """Out from the axis at the body, the shoulder and the neck: no direction gets out."""
+    from skillgraph.sim.catalog import CATALOG
+    from skillgraph.sim.pose import Pose
+
+    bottle = CATALOG["bottle"]
+    with SimClient() as sim:
+        body = bottle.spawn(sim, Pose((0.0, 0.0, 1.0)))
+        for z in (0.05, 0.145, 0.155, 0.17, 0.185, 0.2):  # up from the bottle's base
+            for a in np.radians(np.arange(0, 360, 5)):
+                start = np.array([0.0, 0.0, 1.0 + z - bottle.height_m / 2])
+                end = start + 0.1 * np.array([np.cos(a), np.sin(a), 0.0])
+                assert sim.rayTest(start.tolist(), end.tolist())[0][0] == body, (z, a)
+
+
+@pytest.mark.sim
+def test_a_tilted_bottle_pours_through_its_mouth(workspace):
+    """Held and tipped past the horizontal, the water leaves by the mouth and nowhere else
+    (through the missing shoulder, every drop had left through the top of the body)."""
+    from skillgraph.sim.pose import quat_from_rpy
+
+    with SimClient(solver_iterations=120) as sim:
+        scene = build_scene(sim, "pour", workspace, 0)
+        body, bottle = scene.body("bottle"), scene["bottle"].model
+        start, turn = sim.getBasePositionAndOrientation(body)
+        hold = sim.createConstraint(body, -1, -1, -1, sim.JOINT_FIXED, [0, 0, 0], [0, 0, 0], start,
+                                    childFrameOrientation=turn)
+        up = np.array(start) + [0.0, 0.0, 0.25]
+        for k in range(1, 121):
+            sim.changeConstraint(hold, list(start + (up - start) * k / 120), turn, maxForce=500)
+            sim.step()
+        top, cav = bottle.bounds_m[1][2], bottle.cavity_m
+        left: dict[str, str] = {}
+        for k in range(1, 1201):  # to 120 deg at 24 deg/s, then held
+            angle = np.radians(min(120.0, 0.1 * k))
+            sim.changeConstraint(hold, list(up), quat_from_rpy(angle, 0.0, 0.0), maxForce=500)
+            sim.step()
+            inv = np.linalg.inv(scene.pose("bottle").matrix())
+            for d in scene.names("water"):
+                p = inv[:3, :3] @ scene.pose(d).position + inv[:3, 3]
+                if d not in left and (p[2] > top or np.hypot(p[0], p[1]) > cav.radius_m + 0.003):
+                    left[d] = "mouth" if p[2] > top - 0.006 else f"wall at z={p[2]:.3f}"
+        assert len(left) >= 24, len(left)  # most of it poured
+        assert set(left.values()) == {"mouth"}, left
