@@ -492,11 +492,13 @@ class ExpertPolicy:
     def pour_candidates(self, skill, params, world):
         """Where to hold the bottle upright so that the motion's tilt about the grasp
         (:func:`~skillgraph.sim.motion.pour_targets`, to its pivot angle) brings the mouth a
-        few cm above the cup's centre, from where it pours: the hand back from the cup the way
-        it came, or round the cup by up to 80 deg either way; the turn about the bottle's axis
-        is left to the IK (holding the hand as it was, turned about the vertical, and tipping
-        the bottle about the fingers' axis, the six-joint arm ran out of wrist more often)."""
-        from skillgraph.sim.motion import PourMotion, mouth_in_hand, tilted_axis
+        few cm above the cup, from where it pours: the hand back from the cup the way it came,
+        or round the cup by up to 80 deg either way; the turn about the bottle's axis is left
+        to the IK (holding the hand as it was, turned about the vertical, and tipping the
+        bottle about the fingers' axis, the six-joint arm ran out of wrist more often). The
+        mouth stops short of the cup's centre by :func:`~skillgraph.sim.motion.pour_lead_m`:
+        the water leaves it still moving along the tilt."""
+        from skillgraph.sim.motion import PourMotion, mouth_in_hand, pour_lead_m, tilted_axis
 
         ee = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].ee_frame)
         mouth = mouth_in_hand(world, params.arm, params.obj)
@@ -508,7 +510,8 @@ class ExpertPolicy:
         for above in (0.04, 0.06, 0.08, 0.10):
             for turn in sorted(range(-4, 5), key=abs):
                 u = _rotation_z(math.radians(20 * turn)) @ toward
-                grasp = over + [0.0, 0.0, above] - length * tilted_axis(u, PourMotion.pivot_rad)
+                mouth_at = over - pour_lead_m(above) * u + [0.0, 0.0, above]
+                grasp = mouth_at - length * tilted_axis(u, PourMotion.pivot_rad)
                 yield None, Target.axis_aligned(grasp, mouth / length, np.array([0.0, 0.0, 1.0]))
 
 

@@ -1077,6 +1077,21 @@ class PourMotion(MotionBehaviour):
 
 _POUR_IK_STEP_RAD = math.radians(5.0)  # the bottle's axis turns this far per IK solve
 
+#: how the water leaves the mouth of a bottle tipped past the horizontal (m/s): along the tilt,
+#: and down. The drops roll out of the neck: on humanoid pour seeds 0 and 6 they left at
+#: 0.3-0.45 m/s along it and 0.2-0.3 m/s down, and from a mouth over the cup's centre 7 cm
+#: above its rim most crossed the rim 5-6 cm past the centre, outside the 3.1 cm cavity.
+POUR_EXIT_VELOCITY_M_S = (0.4, 0.27)
+
+
+def pour_lead_m(drop_m: float, exit_velocity=POUR_EXIT_VELOCITY_M_S) -> float:
+    """How far short of the cup's centre the mouth pours from, ``drop_m`` above the rim: the
+    distance along the tilt the water travels while it falls to the rim (a ballistic drop)."""
+    along, down = exit_velocity
+    g = 9.81
+    t = (-down + math.sqrt(down * down + 2.0 * g * max(drop_m, 0.0))) / g
+    return along * t
+
 
 def mouth_in_hand(world, arm: str, obj: str) -> np.ndarray:
     """The centre of the held container's opening (the top of its frame's +z, where

@@ -41,10 +41,13 @@ def test_the_mouth_stays_put_once_the_bottle_is_tipped_to_the_pivot(toward):
     assert end[2] > at[2] and (at - end)[:2] @ toward[:2] > 0
 
 
-def test_the_expert_puts_the_mouth_over_the_cup_at_the_pivot():
+def test_the_expert_puts_the_mouth_short_of_the_cup_at_the_pivot():
+    """The mouth pours from short of the cup's centre, toward the hand, by the way the water
+    travels along the tilt while it falls to the rim (pour seed 0: poured from over the
+    centre, most of it crossed the rim 5-6 cm past it)."""
     from skillgraph.registry import load_robot, skills
     from skillgraph.sim.expert import ExpertPolicy
-    from skillgraph.sim.motion import mouth_in_hand
+    from skillgraph.sim.motion import mouth_in_hand, pour_lead_m
     from skillgraph.sim.scene import scene_spec
     from skillgraph.sim.world import SimWorld
 
@@ -62,8 +65,10 @@ def test_the_expert_puts_the_mouth_over_the_cup_at_the_pivot():
             toward = np.r_[cup[:2] - t.position[:2], 0.0]
             toward /= np.linalg.norm(toward)
             at = t.position + np.linalg.norm(mouth) * tilted_axis(toward, PIVOT)
-            assert np.allclose(at[:2], cup[:2], atol=1e-9)
             assert 0.03 < at[2] - rim < 0.11
+            lead = pour_lead_m(at[2] - rim)
+            assert 0.02 < lead < 0.05
+            assert np.allclose(at[:2], cup[:2] - lead * toward[:2], atol=1e-9)
             assert np.allclose(t.axis_world, [0.0, 0.0, 1.0])  # held upright before the tilt
     finally:
         w.close()
@@ -94,6 +99,18 @@ def test_a_carried_bottle_is_checked_against_the_cup_not_only_the_arm():
         assert _HeldChecks(w, arm, "bottle", skip=("bottle",)).path([q]) == []
     finally:
         w.close()
+
+
+def test_the_lead_is_where_a_drop_leaving_the_mouth_crosses_the_rim():
+    from skillgraph.sim.motion import POUR_EXIT_VELOCITY_M_S, pour_lead_m
+
+    along, down = POUR_EXIT_VELOCITY_M_S
+    assert pour_lead_m(0.0) == 0.0
+    for drop in (0.02, 0.05, 0.1):
+        lead = pour_lead_m(drop)
+        t = lead / along  # the time to travel the lead at the exit speed
+        assert down * t + 0.5 * 9.81 * t * t == pytest.approx(drop)  # ... is the time to fall
+    assert pour_lead_m(0.04) < pour_lead_m(0.08)
 
 
 def test_a_tall_object_is_held_further_up_than_a_can():
