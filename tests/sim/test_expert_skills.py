@@ -80,7 +80,8 @@ def test_lift_up_takes_a_can_whose_side_is_blocked():
 @pytest.mark.sim
 def test_pour_fills_the_cup():
     """Seed 1001: a regression check of one scene, not a rate (the rate is the benchmark's, in
-    the README). Seed 1000 spills (a known failure, 24 of 30 drops needed)."""
+    the README). Before the bottle kept its shoulder and neck and the mouth led the cup, it
+    spilled (24 of 30 drops needed)."""
     t = run_trial(CASE["pour/bottle"], 1001)
     assert t.ok, t.reason
 
