@@ -16,6 +16,7 @@ class Pour(Skill):
     motion = "pour"
     checkpoint = "pour"
     state_input = True   # the pouring pose depends on how the arm holds the bottle
+    target_param = "into"  # ... and on where the cup is: the network is given the cup's box
 
     def preconditions(self, p: PourParams):
         return [Holding(p.arm, p.obj), Present(p.into), ShapeIs(p.into, "container")]
