@@ -245,8 +245,11 @@ def test_the_target_channel_shows_the_skills_target_param(monkeypatch):
     monkeypatch.setattr(grounding, "target_region",
                         lambda rgb, obj, *a, **k: seen.append(obj) or np.zeros((4, 4)))
     world = FakeWorld()
-    deliver, grasp = skills.get("deliver"), skills.get("side_grasp")
+    deliver, grasp, pour = skills.get("deliver"), skills.get("side_grasp"), skills.get("pour")
     RASNetSimPolicy._target(Needs(), deliver, deliver.params({"obj": "fanta", "to": "hand"}),
                             world.obs, world)
     RASNetSimPolicy._target(Needs(), grasp, grasp.params({"obj": "fanta"}), world.obs, world)
-    assert seen == ["hand", "fanta"]
+    # a pour's pose follows the cup it pours into, not the bottle in hand
+    RASNetSimPolicy._target(Needs(), pour, pour.params({"obj": "bottle", "into": "cup"}),
+                            world.obs, world)
+    assert seen == ["hand", "fanta", "cup"]
