@@ -149,6 +149,10 @@ class SimObject(ABC):
         mass = 0.0 if self.fixed else self.mass_kg
         share = [mass * n / sum(parts) for n in parts]
         extra = len(ids) - 1
+        # a link without a visual shape is drawn from its collision shape (white staves on the
+        # cup and the bottle's neck in the camera image): give it one too small to see
+        hidden = client.cached(("hidden visual",), lambda: client.createVisualShape(
+            pybullet.GEOM_SPHERE, radius=1e-5, rgbaColor=[0.0, 0.0, 0.0, 1.0])) if extra else -1
         body = client.createMultiBody(
             baseMass=share[0],
             baseCollisionShapeIndex=ids[0],
@@ -157,7 +161,7 @@ class SimObject(ABC):
             baseOrientation=pose.orientation,
             linkMasses=share[1:],
             linkCollisionShapeIndices=list(ids[1:]),
-            linkVisualShapeIndices=[-1] * extra,
+            linkVisualShapeIndices=[hidden] * extra,
             linkPositions=[[0.0, 0.0, 0.0]] * extra,
             linkOrientations=[list(IDENTITY_QUAT)] * extra,
             linkInertialFramePositions=[[0.0, 0.0, 0.0]] * extra,

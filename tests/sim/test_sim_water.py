@@ -107,3 +107,30 @@ def test_a_tilted_bottle_pours_through_its_mouth(workspace):
                     left[d] = "mouth" if p[2] > top - 0.006 else f"wall at z={p[2]:.3f}"
         assert len(left) >= 24, len(left)  # most of it poured
         assert set(left.values()) == {"mouth"}, left
+
+
+@pytest.mark.sim
+@pytest.mark.parametrize("item", ["cup", "bottle"])
+def test_the_extra_collision_links_are_not_drawn(item):
+    """PyBullet draws a link that has no visual shape from its collision shape: the extra
+    chunks showed as white staves on the cup and the bottle's neck in the camera image, and
+    the planner stopped reading the cup as a container. Seen from the side, every pixel of the
+    object is its own colour."""
+    import cv2
+
+    from skillgraph.sim.catalog import CATALOG
+    from skillgraph.sim.pose import Pose
+
+    model = CATALOG[item]
+    with SimClient() as sim:
+        body = model.spawn(sim, Pose((0.0, 0.0, 1.0)))
+        view = sim.computeViewMatrix([0.35, 0.2, 1.12], [0.0, 0.0, 1.0], [0, 0, 1])
+        proj = sim.computeProjectionMatrixFOV(40, 1.0, 0.05, 5.0)
+        _, _, rgb, _, seg = sim.getCameraImage(160, 160, view, proj,
+                                               renderer=sim.ER_TINY_RENDERER)
+        rgb = np.asarray(rgb, np.uint8).reshape(160, 160, 4)[..., :3]
+        mask = np.asarray(seg).reshape(160, 160) == body
+        assert mask.sum() > 500
+        hsv = cv2.cvtColor(rgb[None, mask], cv2.COLOR_RGB2HSV)[0]
+        grey = (hsv[:, 1] < 40) & (hsv[:, 2] > 150)  # whitish: the default drawing
+        assert grey.mean() < 0.01, grey.mean()
