@@ -1087,8 +1087,10 @@ POUR_EXIT_VELOCITY_M_S = (0.4, 0.27)
 def pour_lead_m(drop_m: float, exit_velocity=POUR_EXIT_VELOCITY_M_S) -> float:
     """How far short of the cup's centre the mouth pours from, ``drop_m`` above the rim: the
     distance along the tilt the water travels while it falls to the rim (a ballistic drop)."""
+    from skillgraph.sim.client import GRAVITY_M_S2
+
     along, down = exit_velocity
-    g = 9.81
+    g = -GRAVITY_M_S2[2]
     t = (-down + math.sqrt(down * down + 2.0 * g * max(drop_m, 0.0))) / g
     return along * t
 
