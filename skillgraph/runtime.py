@@ -88,6 +88,13 @@ class Executor:
             report.nodes.append(nrep)
             if ran is not None:
                 done.append(ran)
+                # a failure is evidence about the object where it was: once a node has moved
+                # it (picked it up, put it down), what failed there no longer rules a skill
+                # or an arm out (a pass leaves it where the refused arm reaches; a puck
+                # dropped near the human's hand may be picked up again there)
+                moved = ran.params.get("obj")
+                if moved is not None:
+                    failures = [f for f in failures if f.invocation.params.get("obj") != moved]
                 continue
             # every way the node had, each with why it failed: a re-plan that only heard of the
             # first one chose a refused alternative again (tissue seed 14)

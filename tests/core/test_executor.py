@@ -91,6 +91,21 @@ def test_the_re_plan_hears_of_every_way_the_node_failed(fanta_graph, fanta_state
     assert all("failed (scripted)" in f.reason for f in failed)
 
 
+def test_a_failure_is_forgotten_once_a_later_node_has_moved_the_object(fanta_state):
+    """The side grasp fails; after the re-plan, lift up takes the can and the delivery fails:
+    the second re-plan hears of the delivery alone. What failed with the can where it stood
+    says nothing of it now (a refused arm may reach it where a pass put it down)."""
+    g = sg.SkillGraph()
+    g.add("side_grasp", {"obj": "fanta"}, id="grasp")
+    world = sg.SymbolicWorld(fanta_state, failures={"side_grasp": 5, "deliver": 5})
+    planner = _Replanner()
+    report = sg.Executor(sg.ExecutorConfig(max_replans=2)).run(g, world, planner=planner)
+    assert not report.ok and report.replans == 2
+    first, second = ([str(f.invocation) for f in c.failed] for c in planner.contexts)
+    assert first == ["side_grasp(obj=fanta)"]
+    assert second == ["deliver(obj=fanta)"]
+
+
 def test_recovery_keeps_what_was_done(fanta_state):
     """A failure at the second node re-plans from there: the grasp is not repeated."""
     seen = []
