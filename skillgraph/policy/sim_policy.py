@@ -136,6 +136,13 @@ class RASNetSimPolicy:
     # a held can's axis, so it stays upright where it was put: the demonstrator's own free turn,
     # ``ExpertPolicy.deliver_candidates``) and raised as the demonstrator raises it
     HEIGHT_STEPS_CARRY_M = (0.0, 0.015, 0.03)
+    # a pour: the proposed hand turned about the cup's vertical axis (the bottle kept upright,
+    # its distance from the cup kept) and raised: the demonstrator's own alternatives, 20 deg
+    # steps round the cup out to 80 deg and 2 cm steps up (``ExpertPolicy.pour_candidates``).
+    # From a proposal a few cm off the demonstrator's the tilt's last steps are often out of
+    # the wrist's reach (humanoid pour, 14 trials: every proposal refused without the search)
+    POUR_TURN_STEPS_DEG = (0,) + tuple(s * d for d in range(20, 81, 20) for s in (-1, 1))
+    HEIGHT_STEPS_POUR_M = (0.0, 0.02, 0.04, -0.02)
 
     def __init__(self, checkpoints: dict | None = None, gmm_mode: str | None = None,
                  search: str = "yaw"):
@@ -251,7 +258,14 @@ class RASNetSimPolicy:
         turned = (0.0, 0.0)
         approach = getattr(skill, "approach", None)
         carry = skill.motion == "deliver"
-        if problems and self.search == "yaw" and (approach in ("side", "top") or carry):
+        if problems and self.search == "yaw" and skill.motion == "pour":
+            for deg, dz, q_alt in itertools.islice(self._poured(world, arm, q, params),
+                                                   self.MAX_CHECKED - 1):
+                if not check(arm, None, None, q_alt):
+                    problems, turned = [], (deg, dz)
+                    q_arm = np.array([q_alt[world.model.index(j)] for j in joints])
+                    break
+        elif problems and self.search == "yaw" and (approach in ("side", "top") or carry):
             frame = (world.profile.arms[arm].ee_frame if carry
                      else world.profile.arms[arm].grasp(skill.name, approach).frame)
             heights = (self.HEIGHT_STEPS_CARRY_M if carry else
@@ -270,6 +284,39 @@ class RASNetSimPolicy:
                                               "yaw_turned_deg": turned[0],
                                               "raised_m": turned[1]})
 
+    def _arm_ik(self, world, arm: str, frame: str):
+        from skillgraph.kinematics.ik import ArmIK
+
+        if (arm, frame) not in self._ik:
+            self._ik[(arm, frame)] = ArmIK(world.model, arm, frame=frame)
+        return self._ik[(arm, frame)]
+
+    def _poured(self, world, arm: str, q: np.ndarray, params):
+        """Yield ``(deg, dz, q)``: the proposed pouring pose turned about the cup's vertical
+        axis by :attr:`POUR_TURN_STEPS_DEG` and moved up by :attr:`HEIGHT_STEPS_POUR_M`, the
+        held bottle upright (its axis, base to mouth, along the vertical; the turn about it left
+        to the IK, as the demonstrator leaves it). The first is the proposal itself made
+        upright: a learned pose a few degrees off tilts the bottle before the pour begins.
+        Only poses IK reaches are yielded; the motion's check judges them."""
+        from skillgraph.kinematics.ik import Target
+        from skillgraph.sim.motion import mouth_in_hand
+
+        frame = world.profile.arms[arm].ee_frame
+        ik = self._arm_ik(world, arm, frame)
+        mouth = mouth_in_hand(world, arm, params.obj)
+        axis = mouth / max(float(np.linalg.norm(mouth)), 1e-9)
+        cup = np.array(world.scene.pose(params.into).position)
+        hand = world.model.frame_pose(q, frame)[:3, 3]
+        for deg in self.POUR_TURN_STEPS_DEG:
+            a = np.radians(deg)
+            rz = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+            xy = cup[:2] + rz @ (hand[:2] - cup[:2])
+            for dz in self.HEIGHT_STEPS_POUR_M:
+                target = Target.axis_aligned(np.r_[xy, hand[2] + dz], axis, (0.0, 0.0, 1.0))
+                res = ik.solve(target, q)
+                if res.converged:
+                    yield float(deg), float(dz), res.q
+
     def _turned(self, world, arm: str, joints: list[str], q: np.ndarray, frame: str | None = None,
                 heights=HEIGHT_STEPS_M):
         """Yield ``(deg, dz, q)``: the proposal turned about the vertical through its grasp point.
@@ -283,12 +330,10 @@ class RASNetSimPolicy:
         solved by IK from the proposal (the other joints kept) and only converged ones are
         yielded; the motion's check judges them.
         """
-        from skillgraph.kinematics.ik import ArmIK, Target
+        from skillgraph.kinematics.ik import Target
 
         frame = frame or world.profile.arms[arm].ee_frame
-        if (arm, frame) not in self._ik:
-            self._ik[(arm, frame)] = ArmIK(world.model, arm, frame=frame)
-        ik = self._ik[(arm, frame)]
+        ik = self._arm_ik(world, arm, frame)
         pose = world.model.frame_pose(q, frame)
         for deg in self.YAW_STEPS_DEG:
             for dz in heights:

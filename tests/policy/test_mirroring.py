@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from demos_fakes import LEFT, PROFILE, RIGHT, make_policy, one_thread  # noqa: F401
-from test_sim_policy import Check, FakeWorld, params
+from test_sim_policy import Check, FakeWorld, RefuseFirst, params
 
 from skillgraph.demos.mirroring import check_mirror_symmetry
 from skillgraph.policy.sim_policy import RASNetSimPolicy
@@ -76,17 +76,6 @@ class RealWorld:
         for j, v in zip(RIGHT, (-0.5, -0.4, 1.0, 1.4, -1.2, -1.1), strict=True):
             q[self.model.index(j)] = v      # an arm reaching forward, not at a limit
         return q
-
-
-class RefuseFirst:
-    """Refuses the first ``n`` configurations it is asked about, accepts the rest."""
-
-    def __init__(self, n=1):
-        self.n, self.calls = n, []
-
-    def __call__(self, arm, frame, target, q):
-        self.calls.append(q.copy())
-        return ["r_palm hits sprite (5 mm deep)"] if len(self.calls) <= self.n else []
 
 
 def test_a_refused_side_grasp_is_turned_about_the_predicted_object_axis():

@@ -36,6 +36,17 @@ class FakeWorld:
         return np.full(len(self.model.names), 0.25)
 
 
+class RefuseFirst:
+    """Refuses the first ``n`` configurations it is asked about, accepts the rest."""
+
+    def __init__(self, n=1, why="r_palm hits sprite (5 mm deep)"):
+        self.n, self.why, self.calls = n, why, []
+
+    def __call__(self, arm, frame, target, q):
+        self.calls.append(q.copy())
+        return [self.why] if len(self.calls) <= self.n else []
+
+
 class Check:
     def __init__(self, problems=()):
         self.problems, self.calls = list(problems), []
@@ -209,6 +220,57 @@ def test_a_refused_top_grasp_is_turned_about_the_vertical_and_raised():
             np.testing.assert_allclose(after[:3, :3], rz @ before[:3, :3], atol=0.02)
             seen += 1
         assert seen >= 5
+    finally:
+        world.close()
+
+
+@pytest.mark.sim
+def test_a_refused_pour_is_turned_about_the_cup_with_the_bottle_upright():
+    """The search round a pouring pose: the proposal made upright first, then the hand turned
+    about the cup's vertical axis at the proposal's distance from it and raised; the held
+    bottle's axis vertical in every one (the motion then tips it toward the cup)."""
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.expert import ExpertPolicy
+    from skillgraph.sim.motion import mouth_in_hand
+    from skillgraph.sim.world import SimWorld
+
+    world = SimWorld(load_robot("humanoid"), "pour", 1000)
+    try:
+        skill = skills.get("pour")
+        arm = "right" if world.scene.pose("bottle").position[1] <= 0 else "left"
+        p = skill.params({"obj": "bottle", "into": "cup", "arm": arm})
+        ee = world.profile.arms[arm].ee_frame
+        expert = ExpertPolicy()
+        # a proposal: the demonstrator's first pouring pose, its wrist rolled 0.15 rad off
+        _, target = next(expert.pour_candidates(skill, p, world))
+        res = expert.ik(world, arm).solve(target, world.q_full())
+        assert res.converged
+        q = res.q.copy()
+        q[world.model.index(world.profile.arms[arm].joints[-1])] += 0.15
+        axis = mouth_in_hand(world, arm, "bottle")
+        axis /= np.linalg.norm(axis)
+        cup = np.array(world.scene.pose("cup").position)
+        hand0 = world.model.frame_pose(q, ee)[:3, 3]
+        seen = []
+        for deg, dz, q_alt in RASNetSimPolicy()._poured(world, arm, q, p):
+            t = world.model.frame_pose(q_alt, ee)
+            np.testing.assert_allclose(t[:3, :3] @ axis, [0.0, 0.0, 1.0], atol=2e-3)
+            a = np.radians(deg)
+            rz = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+            np.testing.assert_allclose(t[:2, 3], cup[:2] + rz @ (hand0[:2] - cup[:2]), atol=2e-3)
+            assert t[2, 3] == pytest.approx(hand0[2] + dz, abs=2e-3)
+            seen.append((deg, dz))
+        assert seen[0] == (0.0, 0.0) and len({d for d, _ in seen}) >= 5
+        # the policy's search stops at the first one the motion's check accepts
+        check = RefuseFirst(3, "tilt of 60 deg unreachable")
+        policy = make_policy(joints=list(world.profile.arms[arm].joints), skill="pour")
+        base = [q[world.model.index(j)] for j in world.profile.arms[arm].joints]
+        policy.meta = policy.meta.model_copy(update={"target": policy.meta.target.model_copy(
+            update={"mean": base, "std": [1e-4] * 6})})
+        policy._mean, policy._std = np.asarray(base), np.full(6, 1e-4)
+        kp = RASNetSimPolicy({"pour": policy}, gmm_mode="none").key_pose(skill, p, world, check)
+        assert len(check.calls) == 4
+        assert (kp.info["yaw_turned_deg"], kp.info["raised_m"]) == seen[2]
     finally:
         world.close()
 
