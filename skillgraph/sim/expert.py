@@ -46,6 +46,13 @@ class ExpertPolicy:
     tall_m = 0.06  # taller than this, a top power grasp wraps the top instead
     tall_grasp_heights_m = (-0.032, -0.025, -0.018)  # palm 0.4-1.8 cm above the top
     top_grasp_ahead_m = 0.01  # toward the fingertips (centred: the puck slips out, 0/3 seeds)
+    # ... and the object's axis this far toward the side of the palm the closed thumb's tip
+    # ends on (``_thumb_side``). Centred between the palm's edges, the humanoid's thumb and
+    # curled fingertips met the squashed can within one half of its rim (117 deg apart), all
+    # pushing it one way, and friction alone held it: of 8 lifted (bench seeds 1000-1007), 4
+    # slid out within a 3 s hold or a 34 deg tip of the palm. Set off 2 cm: none of 11
+    # (1000-1011); 3 cm: 1 of 12.
+    top_grasp_thumbward_m = 0.02
     pinch_heights_m = (0.006, 0.008, 0.011)  # pinch point above the object's bottom
     # a parallel gripper's grasp frame (between the jaws) from its profile's top-grasp height
     # above the object's bottom: there, a little higher, a little lower (tips nearer the table)
@@ -115,10 +122,33 @@ class ExpertPolicy:
                 spec = world.profile.arms[params.arm].grasp(skill.name, "top")
                 heights = [bottom_z + h - top_z for h in self._gripper_heights(spec)]
                 ahead = 0.0
+            side = 0.0 if tall else self.top_grasp_thumbward_m * self._thumb_side(
+                world, params.arm, skill.posture)
             free = self._ik_yaw_rotations(skill, params, world, centre, [top_z + dz for dz in heights])
             for rot in itertools.chain(free, self._top_rotations(world, params.arm, centre, pose, pinch=False)):
                 for dz in heights:
-                    yield None, _pose(rot, np.r_[centre[:2], top_z + dz] + rot[:, 0] * ahead)
+                    yield None, _pose(rot, np.r_[centre[:2], top_z + dz] + rot[:, 0] * ahead
+                                      - rot[:, 1] * side)
+
+    def _thumb_side(self, world, arm: str, posture: str | None) -> float:
+        """+1 or -1: the side of the grasp frame's y axis that the closed hand's fingertips lean
+        to (a dexterous hand's fingers close symmetrically about the palm's midline and the
+        thumb's tip ends on one side of it); 0 for a hand without named fingertips or with a
+        gripper's jaws."""
+        key = ("thumb side", arm, posture)
+        if key not in self._ik:
+            from skillgraph.sim.motion import _with_posture
+
+            hand = world.profile.hand_of(arm)
+            tips = hand.fingertip_links
+            side = 0.0
+            if tips and not _has_gripper(world, arm) and posture in hand.postures:
+                q = _with_posture(world, world.model.home_q(), arm, posture)
+                grasp = world.model.frame_pose(q, world.profile.arms[arm].ee_frame)
+                ys = [(np.linalg.inv(grasp) @ world.model.frame_pose(q, t)[:, 3])[1] for t in tips]
+                side = float(np.sign(np.mean(ys)))
+            self._ik[key] = side
+        return self._ik[key]
 
     def _gripper_heights(self, spec) -> list[float]:
         """Grasp-frame heights above a low object's bottom for a parallel gripper from above."""

@@ -4,6 +4,8 @@ Slow (each trial simulates several seconds); the figures over many seeds come fr
 ``skillgraph bench expert``. Seeds were taken in order from the benchmark's range, none chosen.
 """
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -58,6 +60,69 @@ def test_place_promises_a_graspable_object():
 def test_lift_up_lifts_the_squashed_can(seed):
     t = run_trial(CASE["lift_up/coke"], seed)
     assert t.ok, t.reason
+
+
+@pytest.mark.sim
+def test_a_top_power_grasp_holds_the_squashed_can_toward_the_closed_thumb():
+    """The grasp frame of every lift_up candidate for the squashed can is set off from the can's
+    axis so that the can lies 2 cm toward the side of the palm the closed thumb's tip is on
+    (mirrored between the hands) and 1 cm behind the frame, toward the wrist."""
+    from types import SimpleNamespace
+
+    from skillgraph.registry import skills
+    from skillgraph.sim.motion import _with_posture
+    from skillgraph.sim.world import SimWorld
+
+    w = SimWorld(load_robot("humanoid"), "bar", 1004)
+    try:
+        skill, expert = skills.get("lift_up"), ExpertPolicy()
+        centre = np.array(w.scene.pose("coke").position)
+        sides = {}
+        for arm in ("right", "left"):
+            side = sides[arm] = expert._thumb_side(w, arm, skill.posture)
+            q = _with_posture(w, w.model.home_q(), arm, skill.posture)
+            grasp = w.model.frame_pose(q, w.profile.arms[arm].ee_frame)
+            thumb = np.linalg.inv(grasp) @ w.model.frame_pose(q, f"{arm[0]}_thumb_distal")[:, 3]
+            assert np.sign(thumb[1]) == side          # the closed thumb's tip is on that side
+            params = SimpleNamespace(obj="coke", arm=arm)
+            for _, pose in itertools.islice(expert.grasp_candidates(skill, params, w), 60):
+                x, y = pose[:3, 0], pose[:3, 1]   # toward the fingertips; across the palm
+                off = expert.top_grasp_ahead_m * x - side * expert.top_grasp_thumbward_m * y
+                np.testing.assert_allclose(pose[:2, 3] - centre[:2], off[:2], atol=1e-9)
+                assert side * (centre - pose[:3, 3])[:2] @ y[:2] > 0.015  # rolled up to 20 deg
+        assert sides == {"right": -1.0, "left": 1.0}
+    finally:
+        w.close()
+
+
+@pytest.mark.slow
+@pytest.mark.sim
+@pytest.mark.parametrize("seed", [1002, 1004])
+def test_the_squashed_can_stays_in_the_hand_held_still_and_tipped(seed):
+    """Lifted, held still for 3 s, then the palm tipped 34 deg about the wrist each way: with
+    the can centred between the palm's edges the hand lost it in the hold (1004) or the first
+    tip (1002)."""
+    from skillgraph.predicates import Holding
+
+    case = CASE["lift_up/coke"]
+    profile = load_robot("humanoid")
+    w = case_world(case, profile, seed, ExpertPolicy())
+    try:
+        report = Executor(ExecutorConfig(max_attempts=1, max_replans=0), robot=profile).run(
+            case_graph(case, w), w)
+        assert report.ok, report.reason
+        (arm,) = [p.arm for p in w.state() if isinstance(p, Holding)]
+        joints = profile.arms[arm].joints
+        for wrist_pitch, seconds in ((0.0, 3.0), (0.6, 1.5), (-0.6, 1.5), (-0.6, 1.5), (0.6, 1.5)):
+            q0 = w.robot.q_array(joints)
+            goal = q0 + np.r_[0, 0, 0, 0, 0, wrist_pitch]
+            n = round(seconds * profile.control_rate_hz)
+            for k in range(1, n + 1):
+                w.robot.command(dict(zip(joints, q0 + (goal - q0) * k / n, strict=True)))
+                w.step(1)
+            assert Holding(arm, "coke") in w.state(), (wrist_pitch, seconds)
+    finally:
+        w.close()
 
 
 @pytest.mark.slow
