@@ -74,6 +74,8 @@ class ExpertPolicy:
 
     def __init__(self) -> None:
         self._ik: dict[tuple[str, str], ArmIK] = {}
+        self._centred = False  # a top power grasp's second search: the object centred
+        self._offset_used = False  # the last search's candidates were held toward the thumb
 
     def ik(self, world, arm: str, frame: str | None = None) -> ArmIK:
         key = (arm, frame or "")
@@ -122,8 +124,9 @@ class ExpertPolicy:
                 spec = world.profile.arms[params.arm].grasp(skill.name, "top")
                 heights = [bottom_z + h - top_z for h in self._gripper_heights(spec)]
                 ahead = 0.0
-            side = 0.0 if tall else self.top_grasp_thumbward_m * self._thumb_side(
+            side = 0.0 if tall or self._centred else self.top_grasp_thumbward_m * self._thumb_side(
                 world, params.arm, skill.posture)
+            self._offset_used = self._offset_used or bool(side)
             free = self._ik_yaw_rotations(skill, params, world, centre, [top_z + dz for dz in heights])
             for rot in itertools.chain(free, self._top_rotations(world, params.arm, centre, pose, pinch=False)):
                 for dz in heights:
@@ -276,6 +279,11 @@ class ExpertPolicy:
     def key_pose(self, skill, params, world, check) -> KeyPose:
         """The first candidate whose key pose the motion's ``check`` accepts.
 
+        A top power grasp of a low object searches its poses twice: held toward the thumb
+        (``top_grasp_thumbward_m``, the firmer grasp), then, if none is accepted, centred in
+        the palm (reachable where the offset one is not: "Hand me the squashed Coke" seeds 8
+        and 17 were refused on both arms with the offset alone).
+
         Args:
             check: ``check(arm, frame, target_pose, q_key) -> list[str]`` violations (empty = ok);
                 the motion supplies it, since it knows the pre-pose and the path it will take.
@@ -283,6 +291,19 @@ class ExpertPolicy:
         Raises:
             InfeasibleError: no candidate is reachable and collision-free, with the reasons.
         """
+        self._offset_used = False
+        try:
+            return self._key_pose(skill, params, world, check)
+        except InfeasibleError:
+            if not self._offset_used:
+                raise
+            self._centred = True
+            try:
+                return self._key_pose(skill, params, world, check)
+            finally:
+                self._centred = False
+
+    def _key_pose(self, skill, params, world, check) -> KeyPose:
         tried: list[str] = []
         checked = 0
         accept = self._collision_free(skill, params, world)

@@ -97,6 +97,40 @@ def test_a_top_power_grasp_holds_the_squashed_can_toward_the_closed_thumb():
 
 @pytest.mark.slow
 @pytest.mark.sim
+def test_a_top_power_grasp_is_searched_again_centred_when_no_offset_pose_is_accepted():
+    from types import SimpleNamespace
+
+    from skillgraph.registry import skills
+    from skillgraph.sim.world import SimWorld
+
+    w = SimWorld(load_robot("humanoid"), "bar", 1004)
+    try:
+        skill, expert = skills.get("lift_up"), ExpertPolicy()
+        centre = np.array(w.scene.pose("coke").position)
+        arm = "right" if centre[1] <= 0 else "left"
+        ee = w.profile.arms[arm].ee_frame
+
+        def across(q_arm):  # the can's offset across the palm, at the key pose
+            q = w.q_full()
+            for j, v in zip(w.profile.arms[arm].joints, q_arm, strict=True):
+                q[w.model.index(j)] = v
+            pose = w.model.frame_pose(q, ee)
+            return abs((centre - pose[:3, 3])[:2] @ pose[:2, 1])
+
+        def centred_only(arm_, frame, target, q_key):
+            q_arm = [q_key[w.model.index(j)] for j in w.profile.arms[arm].joints]
+            return ["held off the palm's middle"] if across(q_arm) > 0.01 else []
+
+        params = SimpleNamespace(obj="coke", arm=arm)
+        assert across(expert.key_pose(skill, params, w, lambda *a: []).q_arm) > 0.015
+        assert across(expert.key_pose(skill, params, w, centred_only).q_arm) < 0.003
+        assert not expert._centred          # the next search starts held toward the thumb
+    finally:
+        w.close()
+
+
+@pytest.mark.slow
+@pytest.mark.sim
 @pytest.mark.parametrize("seed", [1002, 1004])
 def test_the_squashed_can_stays_in_the_hand_held_still_and_tipped(seed):
     """Lifted, held still for 3 s, then the palm tipped 34 deg about the wrist each way: with
