@@ -258,24 +258,20 @@ class RASNetSimPolicy:
         turned = (0.0, 0.0)
         approach = getattr(skill, "approach", None)
         carry = skill.motion == "deliver"
+        alternatives = None  # the search round a refused proposal, if the skill has one
         if problems and self.search == "yaw" and skill.motion == "pour":
-            for deg, dz, q_alt in itertools.islice(self._poured(world, arm, q, params),
-                                                   self.MAX_CHECKED - 1):
-                if not check(arm, None, None, q_alt):
-                    problems, turned = [], (deg, dz)
-                    q_arm = np.array([q_alt[world.model.index(j)] for j in joints])
-                    break
+            alternatives = self._poured(world, arm, q, params)
         elif problems and self.search == "yaw" and (approach in ("side", "top") or carry):
             frame = (world.profile.arms[arm].ee_frame if carry
                      else world.profile.arms[arm].grasp(skill.name, approach).frame)
             heights = (self.HEIGHT_STEPS_CARRY_M if carry else
                        self.HEIGHT_STEPS_M if approach == "side" else self.HEIGHT_STEPS_TOP_M)
-            turns = self._turned(world, arm, joints, q, frame, heights)
-            for deg, dz, q_alt in itertools.islice(turns, self.MAX_CHECKED - 1):
-                if not check(arm, None, None, q_alt):
-                    problems, turned = [], (deg, dz)
-                    q_arm = np.array([q_alt[world.model.index(j)] for j in joints])
-                    break
+            alternatives = self._turned(world, arm, joints, q, frame, heights)
+        for deg, dz, q_alt in itertools.islice(alternatives or (), self.MAX_CHECKED - 1):
+            if not check(arm, None, None, q_alt):
+                problems, turned = [], (deg, dz)
+                q_arm = np.array([q_alt[world.model.index(j)] for j in joints])
+                break
         if problems:
             raise InfeasibleError(f"{what} (rasnet proposal)", problems[:3])
         return KeyPose(arm, q_arm, self.name, {"component": pred.component,

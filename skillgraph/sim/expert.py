@@ -76,6 +76,7 @@ class ExpertPolicy:
         self._ik: dict[tuple[str, str], ArmIK] = {}
         self._centred = False  # a top power grasp's second search: the object centred
         self._offset_used = False  # the last search's candidates were held toward the thumb
+        self._thumb_sides: dict[tuple[str, str | None], float] = {}
 
     def ik(self, world, arm: str, frame: str | None = None) -> ArmIK:
         key = (arm, frame or "")
@@ -138,8 +139,8 @@ class ExpertPolicy:
         to (a dexterous hand's fingers close symmetrically about the palm's midline and the
         thumb's tip ends on one side of it); 0 for a hand without named fingertips or with a
         gripper's jaws."""
-        key = ("thumb side", arm, posture)
-        if key not in self._ik:
+        key = (arm, posture)
+        if key not in self._thumb_sides:
             from skillgraph.sim.motion import _with_posture
 
             hand = world.profile.hand_of(arm)
@@ -150,8 +151,8 @@ class ExpertPolicy:
                 grasp = world.model.frame_pose(q, world.profile.arms[arm].ee_frame)
                 ys = [(np.linalg.inv(grasp) @ world.model.frame_pose(q, t)[:, 3])[1] for t in tips]
                 side = float(np.sign(np.mean(ys)))
-            self._ik[key] = side
-        return self._ik[key]
+            self._thumb_sides[key] = side
+        return self._thumb_sides[key]
 
     def _gripper_heights(self, spec) -> list[float]:
         """Grasp-frame heights above a low object's bottom for a parallel gripper from above."""
