@@ -127,7 +127,8 @@ class ExpertPolicy:
                 ahead = 0.0
             side = 0.0 if tall or self._centred else self.top_grasp_thumbward_m * self._thumb_side(
                 world, params.arm, skill.posture)
-            self._offset_used = self._offset_used or bool(side)
+            if at is None:  # a pass's spot check (``can_grasp_at``) is not the grasp's search
+                self._offset_used = self._offset_used or bool(side)
             free = self._ik_yaw_rotations(skill, params, world, centre, [top_z + dz for dz in heights])
             for rot in itertools.chain(free, self._top_rotations(world, params.arm, centre, pose, pinch=False)):
                 for dz in heights:

@@ -57,3 +57,26 @@ def test_the_tissue_whose_fingertip_met_the_table_is_passed_and_delivered():
 
     r = run_one_request("Give me a tissue", 8)
     assert r.ok, r.reason
+
+
+@pytest.mark.slow  # 18 s: the taker's reach at 40 spots
+def test_a_refused_pass_is_searched_once(world):
+    """The centred second search belongs to a grasp: a place whose spots were filtered by the
+    taker's (offset) lift_up reach is not searched again when every pose is refused."""
+    from types import SimpleNamespace
+
+    from skillgraph.errors import InfeasibleError
+
+    class Counting(ExpertPolicy):
+        searches = 0
+
+        def _key_pose(self, *a):
+            Counting.searches += 1
+            return super()._key_pose(*a)
+
+    expert = Counting()
+    params = SimpleNamespace(obj="coke", arm="left", region="middle", toward="right",
+                             then="lift_up", approach="top")
+    with pytest.raises(InfeasibleError):
+        expert.key_pose(skills.get("place"), params, world, lambda *a: ["refused"])
+    assert Counting.searches == 1
