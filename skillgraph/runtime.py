@@ -105,6 +105,8 @@ class Executor:
                 return self._finish(report, world, t_start, queue, graph,
                                     f"node {node_id} failed: {nrep.reason}; {why}")
             report.replans += 1
+            for line in world.recover():
+                self.on_event(line)
             self.on_event(f"re-planning from the current state after {node_id} failed ({nrep.reason})")
             ctx = (context or PlanningContext()).model_copy(
                 update={"state": world.state(), "failed": list(failures), "done": list(done)})

@@ -88,6 +88,12 @@ class World(ABC):
     def observe(self) -> Observation:
         return Observation()
 
+    def recover(self) -> list[str]:
+        """After a node failed, before the world is observed again for a re-plan: put the
+        robot where it can see and start over (a simulated or real robot: empty arms home).
+        Returns what it did, one line each (nothing by default)."""
+        return []
+
     def close(self) -> None:
         """Release resources."""
 

@@ -80,7 +80,8 @@ class MotionBehaviour(Behaviour):
     # -- building blocks ------------------------------------------------------------------
 
     def say(self, text: str) -> None:
-        self.feedback_message = f"{self.skill.describe(self.params)}: {text}"
+        who = self.skill.describe(self.params) if self.skill is not None else type(self).__name__
+        self.feedback_message = f"{who}: {text}"
 
     def play(self, name: str, waypoints: list[dict[str, float]], scale: float = 1.0):
         """Smooth joint-space waypoints with ruckig and play them; yields once per control step.
@@ -1131,6 +1132,52 @@ def pour_targets(key: np.ndarray, mouth: np.ndarray, toward: np.ndarray, pivot: 
         grasp = key if angle <= pivot else at - length * d
         out.append((angle, Target.axis_aligned(grasp, axis, d)))
     return out
+
+
+class StowMotion(MotionBehaviour):
+    """Not a skill: after a node failed, each empty hand opens and its arm goes home along a
+    checked route, so that the re-plan's camera frame shows the table and its motions start
+    from home. A failed lift leaves the arm closed over the table between the head camera and
+    the object ("Hand me the squashed Coke" seed 7: the re-plan saw no coke). An arm that holds
+    something stays where it is; so does one with no clear way home (``moved``/``stayed``
+    say which)."""
+
+    near_home_rad = 0.05
+
+    def __init__(self, world):
+        super().__init__(None, None, world)
+        self.moved: list[str] = []
+        self.stayed: list[str] = []
+
+    def initialise(self) -> None:
+        self._gen = self.run()
+        self.feedback_message = "stowing the empty arms"
+
+    def run(self):
+        from skillgraph.predicates import HandEmpty
+
+        w = self.world
+        state = w.state()
+        for arm, spec in w.profile.arms.items():
+            q = w.q_full()
+            idx = [w.model.index(j) for j in spec.joints]
+            if not state.holds(HandEmpty(arm)) or np.abs(q[idx] - w.model.home_q()[idx]).max() < self.near_home_rad:
+                continue
+            checks = _Checks(w)
+            hand = w.profile.hand_of(arm)
+            if "open" in hand.postures:
+                opened = _with_posture(w, q, arm, "open")
+                if not checks.path([q, opened], from_contact=True):  # the fingers' sweep is clear
+                    yield from self.hand_to(arm, "open", 0.4)
+                    q = w.q_full()
+            route, problems = _route(w, arm, q, _arm_home(w, arm, q), checks, from_contact=True)
+            if problems:
+                self.stayed.append(f"the {arm} arm stays: {problems[0]}")
+                continue
+            self.say(f"bringing the empty {arm} arm home")
+            yield from self.play("home", [self.arm_dict(arm, qq) for qq in route])
+            self.moved.append(arm)
+        return Status.SUCCESS
 
 
 motions.register("grasp", GraspMotion, origin="skillgraph.sim.motion")

@@ -17,7 +17,7 @@ from skillgraph.perception import PinholeCamera
 from skillgraph.predicates import State
 from skillgraph.robot import RobotProfile
 from skillgraph.skill import Skill, SkillParams
-from skillgraph.world import Behaviour, Observation, World
+from skillgraph.world import Behaviour, Observation, Status, World
 from skillgraph.sim.camera import Camera, mounted_pose
 from skillgraph.sim.client import DEFAULT_SOLVER_ITERATIONS, SimClient
 from skillgraph.sim.predicates import Thresholds, read_state
@@ -85,6 +85,15 @@ class SimWorld(World):
         model = PinholeCamera(k.fx, k.fy, k.cx, k.cy, k.width_px, k.height_px, pose)
         return Observation(rgb=frame.rgb, camera=self.camera_name, camera_model=model,
                            table_z=self.profile.workspace.table_height_m)
+
+    def recover(self) -> list[str]:
+        from skillgraph.sim.motion import StowMotion
+
+        stow = StowMotion(self)
+        stow.initialise()
+        while stow.update() == Status.RUNNING:
+            pass
+        return [f"the empty {arm} arm went home" for arm in stow.moved] + stow.stayed
 
     def close(self) -> None:
         self.client.close()

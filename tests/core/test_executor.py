@@ -79,6 +79,30 @@ def test_recovery_replans_at_the_failed_node(fanta_state):
     assert sg.OnTable("fanta") in ctx.state  # the planner saw the live state, not the plan's
 
 
+def test_the_world_recovers_before_the_re_plan_looks(fanta_state):
+    """A failed node can leave an arm between the camera and the table: the world is asked to
+    recover (the simulation brings empty arms home) before it is observed again."""
+    calls = []
+
+    class Recovering(sg.SymbolicWorld):
+        def recover(self):
+            calls.append("recover")
+            return ["the empty right arm went home"]
+
+        def observe(self):
+            calls.append("observe")
+            return super().observe()
+
+    g = sg.SkillGraph()
+    g.add("side_grasp", {"obj": "fanta"}, id="grasp")
+    events = []
+    report = sg.Executor(on_event=events.append).run(
+        g, Recovering(fanta_state, failures={"side_grasp": 5}), planner=_Replanner())
+    assert report.ok and report.replans == 1
+    assert calls == ["recover", "observe"]
+    assert "the empty right arm went home" in events
+
+
 def test_the_re_plan_hears_of_every_way_the_node_failed(fanta_graph, fanta_state):
     """The side grasp fails twice and its alternative, lift up, twice more: the planner is told
     of both, each with its reason, so it does not choose the alternative again."""
