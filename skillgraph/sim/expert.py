@@ -497,15 +497,24 @@ class ExpertPolicy:
             from skillgraph.registry import skills
 
             then = skills.get(params.then)
-            good = [p for p in spots[:40] if self.can_grasp_at(
-                world, then, params.toward, params.obj, p, free=(params.arm,))]
-            spots = good + [p for p in spots if not any(p is g for g in good)]
+            reached = [self.can_grasp_at(world, then, params.toward, params.obj, p,
+                                         free=(params.arm,)) for p in spots[:40]]
+            # tiers: where the taker reaches, then where it was not checked, then where it
+            # was refused (the check is a cheap filter, not a proof). Each tier at every drop
+            # height before the next: bar seed 7's one reached spot was refused low (a
+            # fingertip 0.7 mm in the human hand) and the can went down at a refused spot,
+            # 4 cm from where it was picked up, out of the taker's reach
+            tiers = [[p for p, ok in zip(spots, reached) if ok], spots[40:],
+                     [p for p, ok in zip(spots, reached) if not ok]]
+        else:
+            tiers = [spots]
         holds = _holds(world, params.obj, ee)
-        for drop in self.place_drops_m:  # every spot low first: checked poses are budgeted
-            for p in spots:
-                for offset, axis_local, axis_world, below in holds:
-                    goal = np.r_[p, ws.table_height_m + below + drop]
-                    yield None, Target.axis_aligned(goal + offset, axis_local, axis_world)
+        for tier in tiers:
+            for drop in self.place_drops_m:  # every spot low first: checked poses are budgeted
+                for p in tier:
+                    for offset, axis_local, axis_world, below in holds:
+                        goal = np.r_[p, ws.table_height_m + below + drop]
+                        yield None, Target.axis_aligned(goal + offset, axis_local, axis_world)
 
     def drop_candidates(self, skill, params, world):
         """The held object upright over the open container, its bottom a little above the rim,

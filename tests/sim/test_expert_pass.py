@@ -80,3 +80,36 @@ def test_a_refused_pass_is_searched_once(world):
     with pytest.raises(InfeasibleError):
         expert.key_pose(skills.get("place"), params, world, lambda *a: ["refused"])
     assert Counting.searches == 1
+
+
+def test_a_pass_tries_every_spot_the_taker_reaches_at_both_heights_before_any_other(world):
+    """Bar seed 7: the one spot the taker reached was refused 8 mm up, and the can was put down
+    at a spot the taker had been refused at, before that spot was tried 2 cm up."""
+    from types import SimpleNamespace
+
+    from skillgraph.sim.expert import _holds
+
+    checked = []
+
+    class Stub(ExpertPolicy):  # the taker "reaches" the right half of the table only
+        def can_grasp_at(self, world, skill, arm, obj, at, free=(), tries=24):
+            checked.append((at, bool(at[1] < -0.05)))
+            return checked[-1][1]
+
+    params = SimpleNamespace(obj="coke", arm="left", region="middle", toward="right",
+                             then="lift_up", approach="top")
+    targets = [np.asarray(t.position) for _, t in Stub().place_candidates(skills.get("place"), params, world)]
+    ee = world.model.frame_pose(world.q_full(), world.profile.arms["left"].ee_frame)
+    offsets = [h[0][:2] for h in _holds(world, "coke", ee)]
+    good = [p for p, ok in checked if ok]
+    assert good and len(good) < len(checked)
+    k = 2 * len(good) * len(offsets)  # each reached spot, each way of holding, both heights
+
+    def spot_of(t):
+        return min((np.linalg.norm(t[:2] - o - p), i) for i, p in enumerate(good) for o in offsets)
+
+    assert all(spot_of(t)[0] < 1e-9 for t in targets[:k])
+    assert all(spot_of(t)[0] > 1e-9 for t in targets[k:])
+    z = np.array([t[2] for t in targets])
+    assert z[k - 1] - z[0] == pytest.approx(0.012, abs=1e-4)  # the reached spots 2 cm up too
+    assert z[k] == pytest.approx(z[0], abs=1e-4)               # then the rest, low first
