@@ -12,6 +12,7 @@ import itertools
 import math
 from collections.abc import Iterator
 from types import SimpleNamespace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,6 +34,17 @@ def _pose(rot: np.ndarray, pos: np.ndarray) -> np.ndarray:
     t = np.eye(4)
     t[:3, :3], t[:3, 3] = rot, pos
     return t
+
+
+class Landing(NamedTuple):
+    """A put-down candidate (a handover, a place) whose hand target leaves the turn about the
+    vertical to the IK with the hand's offset from the object fixed in the world: where the
+    held object's centre (``point_local``, in the hand frame) must end up, checked on the IK's
+    solution (an object held off the grasp frame's axis swings round with the turn)."""
+
+    target: Target
+    point_local: np.ndarray
+    goal: np.ndarray
 
 
 class ExpertPolicy:
@@ -70,6 +82,10 @@ class ExpertPolicy:
     # how far above the table a placed object is let go: 8 mm, else (where fingers that curl
     # under it meet the table at every spot; the IK's collision test refuses those) 2 cm
     place_drops_m = (0.008, 0.02)
+    # A put-down candidate whose object would land further than this from its goal is passed
+    # over (``Landing``). Coke seed 15: the squashed can, held 4-5 cm toward the wrist, was let
+    # go 7 cm from the human palm's centre and fell to the table.
+    landing_tolerance_m = 0.025
     max_checked = 40  # of those, checked by the motion (cheap checks first; path searches are budgeted)
 
     def __init__(self) -> None:
@@ -318,6 +334,9 @@ class ExpertPolicy:
             if checked >= self.max_checked or n >= self.max_candidates:
                 tried.append(f"gave up after {n} candidate poses ({checked} fully checked)")
                 break
+            landing = None
+            if isinstance(target, Landing):
+                landing, target = target, target.target
             if not isinstance(target, Target):
                 target = Target.pose(target)
             ik = self.ik(world, params.arm, frame)
@@ -332,6 +351,11 @@ class ExpertPolicy:
                 else:
                     tried.append(f"unreachable ({res.position_error_m * 1000:.0f} mm off)")
                 accept.last = []
+                continue
+            off = self._landing_error(world, params.arm, frame, landing, res.q)
+            if off > self.landing_tolerance_m:
+                tried.append(f"the {params.obj} would land {off * 100:.0f} cm off its goal "
+                             "(the hand turned)")
                 continue
             checked += 1
             problems = check(params.arm, frame, target, res.q)
@@ -372,15 +396,30 @@ class ExpertPolicy:
         for seed, restarts in [(s, 0) for s in seeds] + [(s, rejections) for s in seeds]:
             candidates = self._candidates(skill, params, world)
             for frame, target in itertools.islice(candidates, self.max_candidates):
+                landing = None
+                if isinstance(target, Landing):
+                    landing, target = target, target.target
                 if not isinstance(target, Target):
                     target = Target.pose(target)
                 ik = self.ik(world, params.arm, frame)
                 res = ik.solve(target, seed, accept=accept, max_rejections=restarts)
-                if res.converged:
+                if res.converged and self._landing_error(world, params.arm, frame, landing,
+                                                         res.q) <= self.landing_tolerance_m:
                     q_arm = np.array([res.q[world.model.index(j)] for j in arm.joints])
                     return KeyPose(params.arm, q_arm, self.name, {"frame": frame,
                                                                   "nominal": True})
         return None
+
+    @staticmethod
+    def _landing_error(world, arm: str, frame: str | None, landing: Landing | None,
+                       q: np.ndarray) -> float:
+        """How far (horizontally) a ``Landing`` candidate's object ends from its goal at ``q``
+        (0 for any other candidate)."""
+        if landing is None:
+            return 0.0
+        hand = world.model.frame_pose(q, frame or world.profile.arms[arm].ee_frame)
+        return float(np.linalg.norm((hand[:3, :3] @ landing.point_local + hand[:3, 3]
+                                     - landing.goal)[:2]))
 
     @staticmethod
     def _collision_free(skill, params, world):
@@ -448,6 +487,7 @@ class ExpertPolicy:
         ee = world.model.frame_pose(world.q_full(), world.profile.arms[params.arm].ee_frame)
         palm_top = palm[:3, 3] + palm[:3, 2] * 0.012
         holds = _holds(world, params.obj, ee)
+        held = _in_hand(world, params.obj, ee)
         gripper = _has_gripper(world, params.arm)
         for dz in (0.015, 0.03, 0.05):
             for dx, dy in ((0, 0), (0.02, 0), (-0.02, 0), (0, 0.02), (0, -0.02)):
@@ -457,10 +497,7 @@ class ExpertPolicy:
                         turned = _yawed_holds(ee, goal_obj, offset, axis_local, axis_world)
                         yield from ((None, t) for t in turned)
                     else:
-                        # the turn about the vertical is left to the IK, the hand's offset from
-                        # the object fixed in the world: an object held off the grasp frame's
-                        # axis lands off goal_obj by up to twice that offset (the README)
-                        yield None, Target.axis_aligned(goal_obj + offset, axis_local, axis_world)
+                        yield from _landing_pair(goal_obj, offset, axis_local, axis_world, held)
 
     def place_candidates(self, skill, params, world):
         """Free spots for the held object, nearest the preferred one first: the middle of the
@@ -509,12 +546,13 @@ class ExpertPolicy:
         else:
             tiers = [spots]
         holds = _holds(world, params.obj, ee)
+        held = _in_hand(world, params.obj, ee)
         for tier in tiers:
             for drop in self.place_drops_m:  # every spot low first: checked poses are budgeted
                 for p in tier:
                     for offset, axis_local, axis_world, below in holds:
                         goal = np.r_[p, ws.table_height_m + below + drop]
-                        yield None, Target.axis_aligned(goal + offset, axis_local, axis_world)
+                        yield from _landing_pair(goal, offset, axis_local, axis_world, held)
 
     def drop_candidates(self, skill, params, world):
         """The held object upright over the open container, its bottom a little above the rim,
@@ -646,6 +684,23 @@ def side_grasp_height(profile, arm: str, bottom_z: float, top_z: float) -> float
     h = top_z - bottom_z
     want = max(spec.height_m, SIDE_GRASP_MIN_FRACTION * h)
     return bottom_z + min(want, max(0.5 * h, h - SIDE_GRASP_TOP_CLEARANCE_M))
+
+
+def _in_hand(world, obj: str, ee: np.ndarray) -> np.ndarray:
+    """The held object's centre in the hand frame ``ee``."""
+    return ee[:3, :3].T @ (np.array(world.scene.pose(obj).position) - ee[:3, 3])
+
+
+def _landing_pair(goal: np.ndarray, offset: np.ndarray, axis_local, axis_world,
+                  held: np.ndarray):
+    """Two candidates that put a held object's centre at ``goal``: the hand at ``offset`` from
+    it, as held, its turn about the vertical left to the IK, accepted only if the object still
+    lands within the tolerance (``Landing``); then the object's centre itself as the IK's point
+    (``Target.point_local``: exact at any turn). The first keeps the forearm as it carries the
+    object, which the second may not (session 15, measured alone, lost Coke seeds 2 and 13 to
+    the forearm on the human fingers, and three tissue passes)."""
+    yield None, Landing(Target.axis_aligned(goal + offset, axis_local, axis_world), held, goal)
+    yield None, Target.axis_aligned(goal, axis_local, axis_world, point_local=held)
 
 
 def _holds(world, obj: str, ee: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float]]:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from skillgraph.registry import load_robot, skills
-from skillgraph.sim.expert import ExpertPolicy, _footprint_clear
+from skillgraph.sim.expert import ExpertPolicy, Landing, _footprint_clear
 from skillgraph.sim.world import SimWorld
 
 pytestmark = pytest.mark.sim
@@ -27,6 +27,11 @@ def test_the_taker_reach_is_checked_for_the_grasp_it_makes_next(world):
                                    free=("left",), tries=60)
 
 
+def _goal(candidate) -> np.ndarray:
+    """Where a put-down candidate puts the held object's centre."""
+    return candidate.goal if isinstance(candidate, Landing) else candidate.position
+
+
 def test_a_spot_on_another_object_footprint_is_not_free(world):
     sc = world.scene
     fanta = np.array(sc.pose("fanta").position[:2])
@@ -45,7 +50,7 @@ def test_a_placed_object_is_let_go_8_mm_up_else_2_cm_up(world):
     expert = ExpertPolicy()
     params = SimpleNamespace(obj="tissue", arm="left", region="middle", toward=None,
                              then=None, approach="top")
-    targets = [t.position for _, t in expert.place_candidates(skills.get("place"), params, world)]
+    targets = [_goal(t) for _, t in expert.place_candidates(skills.get("place"), params, world)]
     assert len(targets) % 2 == 0 and targets
     low, high = targets[:len(targets) // 2], targets[len(targets) // 2:]
     assert np.allclose(np.array(high) - np.array(low), [0.0, 0.0, 0.012], atol=1e-9)
@@ -87,8 +92,6 @@ def test_a_pass_tries_every_spot_the_taker_reaches_at_both_heights_before_any_ot
     at a spot the taker had been refused at, before that spot was tried 2 cm up."""
     from types import SimpleNamespace
 
-    from skillgraph.sim.expert import _holds
-
     checked = []
 
     class Stub(ExpertPolicy):  # the taker "reaches" the right half of the table only
@@ -98,18 +101,49 @@ def test_a_pass_tries_every_spot_the_taker_reaches_at_both_heights_before_any_ot
 
     params = SimpleNamespace(obj="coke", arm="left", region="middle", toward="right",
                              then="lift_up", approach="top")
-    targets = [np.asarray(t.position) for _, t in Stub().place_candidates(skills.get("place"), params, world)]
-    ee = world.model.frame_pose(world.q_full(), world.profile.arms["left"].ee_frame)
-    offsets = [h[0][:2] for h in _holds(world, "coke", ee)]
+    targets = [_goal(t) for _, t in Stub().place_candidates(skills.get("place"), params, world)]
     good = [p for p, ok in checked if ok]
     assert good and len(good) < len(checked)
-    k = 2 * len(good) * len(offsets)  # each reached spot, each way of holding, both heights
-
-    def spot_of(t):
-        return min((np.linalg.norm(t[:2] - o - p), i) for i, p in enumerate(good) for o in offsets)
-
-    assert all(spot_of(t)[0] < 1e-9 for t in targets[:k])
-    assert all(spot_of(t)[0] > 1e-9 for t in targets[k:])
+    on_good = [min(np.linalg.norm(t[:2] - p) for p in good) < 1e-9 for t in targets]
+    k = on_good.index(False)
+    assert k > 0 and not any(on_good[k:])  # every candidate on a reached spot comes first
     z = np.array([t[2] for t in targets])
     assert z[k - 1] - z[0] == pytest.approx(0.012, abs=1e-4)  # the reached spots 2 cm up too
     assert z[k] == pytest.approx(z[0], abs=1e-4)               # then the rest, low first
+
+
+def test_a_put_down_pose_whose_object_would_land_off_its_goal_is_passed_over(world):
+    """A handover or place target leaves the hand's turn to the IK; the held object, off the
+    grasp frame's axis, swings with it (Coke seed 15: let go 7 cm from the palm's centre). Such
+    a candidate is checked on the IK's solution and passed over beyond the tolerance."""
+    from types import SimpleNamespace
+
+    from skillgraph.errors import InfeasibleError
+    from skillgraph.kinematics.ik import Target
+
+    arm = "right"
+    ee = world.profile.arms[arm].ee_frame
+    p0 = np.array([0.40, -0.20, world.profile.workspace.table_height_m + 0.15])
+    down = Target.axis_aligned(p0, (0.0, 0.0, 1.0), (0.0, 0.0, -1.0))
+    held = np.zeros(3)  # the object's centre at the frame's origin: it lands where the hand is
+    off_goal = Landing(down, held, p0 + [0.04, 0.0, 0.0])
+
+    class Fixed(ExpertPolicy):
+        candidates = []
+
+        def _candidates(self, skill, params, world):
+            yield from ((None, c) for c in self.candidates)
+
+    expert, params = Fixed(), SimpleNamespace(obj="coke", arm=arm)
+    Fixed.candidates = [off_goal]
+    with pytest.raises(InfeasibleError, match="would land 4 cm off its goal"):
+        expert._key_pose(skills.get("place"), params, world, lambda *a: [])
+    Fixed.candidates = [Landing(down, held, p0 + [0.01, 0.0, 0.0])]  # within the tolerance
+    within = expert._key_pose(skills.get("place"), params, world, lambda *a: [])
+    Fixed.candidates = [off_goal, down]        # passed over: the next candidate is taken
+    after = expert._key_pose(skills.get("place"), params, world, lambda *a: [])
+    for key in (within, after):
+        q = world.q_full()
+        for j, v in zip(world.profile.arms[arm].joints, key.q_arm, strict=True):
+            q[world.model.index(j)] = v
+        np.testing.assert_allclose(world.model.frame_pose(q, ee)[:3, 3], p0, atol=0.002)
