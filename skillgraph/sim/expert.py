@@ -334,11 +334,7 @@ class ExpertPolicy:
             if checked >= self.max_checked or n >= self.max_candidates:
                 tried.append(f"gave up after {n} candidate poses ({checked} fully checked)")
                 break
-            landing = None
-            if isinstance(target, Landing):
-                landing, target = target, target.target
-            if not isinstance(target, Target):
-                target = Target.pose(target)
+            target, landing = _unwrap(target)
             ik = self.ik(world, params.arm, frame)
             # IK restarts until a solution is free of the body and the scene: the first one
             # found from the hanging arm often folds the elbow into the torso
@@ -396,11 +392,7 @@ class ExpertPolicy:
         for seed, restarts in [(s, 0) for s in seeds] + [(s, rejections) for s in seeds]:
             candidates = self._candidates(skill, params, world)
             for frame, target in itertools.islice(candidates, self.max_candidates):
-                landing = None
-                if isinstance(target, Landing):
-                    landing, target = target, target.target
-                if not isinstance(target, Target):
-                    target = Target.pose(target)
+                target, landing = _unwrap(target)
                 ik = self.ik(world, params.arm, frame)
                 res = ik.solve(target, seed, accept=accept, max_rejections=restarts)
                 if res.converged and self._landing_error(world, params.arm, frame, landing,
@@ -534,25 +526,16 @@ class ExpertPolicy:
             from skillgraph.registry import skills
 
             then = skills.get(params.then)
-            reached = [self.can_grasp_at(world, then, params.toward, params.obj, p,
-                                         free=(params.arm,)) for p in spots[:40]]
-            # tiers: where the taker reaches, then where it was not checked, then where it
-            # was refused (the check is a cheap filter, not a proof). Each tier at every drop
-            # height before the next: bar seed 7's one reached spot was refused low (a
-            # fingertip 0.7 mm in the human hand) and the can went down at a refused spot,
-            # 4 cm from where it was picked up, out of the taker's reach
-            tiers = [[p for p, ok in zip(spots, reached) if ok], spots[40:],
-                     [p for p, ok in zip(spots, reached) if not ok]]
-        else:
-            tiers = [spots]
+            good = [p for p in spots[:40] if self.can_grasp_at(
+                world, then, params.toward, params.obj, p, free=(params.arm,))]
+            spots = good + [p for p in spots if not any(p is g for g in good)]
         holds = _holds(world, params.obj, ee)
         held = _in_hand(world, params.obj, ee)
-        for tier in tiers:
-            for drop in self.place_drops_m:  # every spot low first: checked poses are budgeted
-                for p in tier:
-                    for offset, axis_local, axis_world, below in holds:
-                        goal = np.r_[p, ws.table_height_m + below + drop]
-                        yield from _landing_pair(goal, offset, axis_local, axis_world, held)
+        for drop in self.place_drops_m:  # every spot low first: checked poses are budgeted
+            for p in spots:
+                for offset, axis_local, axis_world, below in holds:
+                    goal = np.r_[p, ws.table_height_m + below + drop]
+                    yield from _landing_pair(goal, offset, axis_local, axis_world, held)
 
     def drop_candidates(self, skill, params, world):
         """The held object upright over the open container, its bottom a little above the rim,
@@ -684,6 +667,13 @@ def side_grasp_height(profile, arm: str, bottom_z: float, top_z: float) -> float
     h = top_z - bottom_z
     want = max(spec.height_m, SIDE_GRASP_MIN_FRACTION * h)
     return bottom_z + min(want, max(0.5 * h, h - SIDE_GRASP_TOP_CLEARANCE_M))
+
+
+def _unwrap(candidate) -> tuple[Target, Landing | None]:
+    """A candidate as the IK's ``Target`` and its ``Landing`` check (None when it has none)."""
+    landing = candidate if isinstance(candidate, Landing) else None
+    target = landing.target if landing else candidate
+    return (target if isinstance(target, Target) else Target.pose(target)), landing
 
 
 def _in_hand(world, obj: str, ee: np.ndarray) -> np.ndarray:

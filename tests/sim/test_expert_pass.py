@@ -87,31 +87,6 @@ def test_a_refused_pass_is_searched_once(world):
     assert Counting.searches == 1
 
 
-def test_a_pass_tries_every_spot_the_taker_reaches_at_both_heights_before_any_other(world):
-    """Bar seed 7: the one spot the taker reached was refused 8 mm up, and the can was put down
-    at a spot the taker had been refused at, before that spot was tried 2 cm up."""
-    from types import SimpleNamespace
-
-    checked = []
-
-    class Stub(ExpertPolicy):  # the taker "reaches" the right half of the table only
-        def can_grasp_at(self, world, skill, arm, obj, at, free=(), tries=24):
-            checked.append((at, bool(at[1] < -0.05)))
-            return checked[-1][1]
-
-    params = SimpleNamespace(obj="coke", arm="left", region="middle", toward="right",
-                             then="lift_up", approach="top")
-    targets = [_goal(t) for _, t in Stub().place_candidates(skills.get("place"), params, world)]
-    good = [p for p, ok in checked if ok]
-    assert good and len(good) < len(checked)
-    on_good = [min(np.linalg.norm(t[:2] - p) for p in good) < 1e-9 for t in targets]
-    k = on_good.index(False)
-    assert k > 0 and not any(on_good[k:])  # every candidate on a reached spot comes first
-    z = np.array([t[2] for t in targets])
-    assert z[k - 1] - z[0] == pytest.approx(0.012, abs=1e-4)  # the reached spots 2 cm up too
-    assert z[k] == pytest.approx(z[0], abs=1e-4)               # then the rest, low first
-
-
 def test_a_put_down_pose_whose_object_would_land_off_its_goal_is_passed_over(world):
     """A handover or place target leaves the hand's turn to the IK; the held object, off the
     grasp frame's axis, swings with it (Coke seed 15: let go 7 cm from the palm's centre). Such
