@@ -19,7 +19,7 @@ import numpy as np
 from skillgraph.errors import InfeasibleError
 from skillgraph.kinematics.ik import ArmIK, Target
 from skillgraph.sim.motion import KeyPose
-from skillgraph.sim.pose import quat_to_matrix
+from skillgraph.sim.pose import matrix_to_quat, quat_to_matrix
 
 
 def _frame(z: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -112,9 +112,15 @@ class ExpertPolicy:
         centre = np.array(pose.position)
         corners = sc.box_corners(obj)
         if at is not None:
-            shift = np.r_[np.asarray(at) - centre[:2],
-                          world.profile.workspace.table_height_m - corners[:, 2].min()]
-            centre, corners = centre + shift, corners + shift
+            # as it will stand there: levelled as a put-down levels it (_holds). Held tilted,
+            # the squashed can's box stood 6.2 cm tall, not 4, and was checked as a tall
+            # object's centred grasp, which the right arm reached where its real grasp was
+            # refused (bar seed 11: the pass put it at a spot the taker then failed at)
+            rot = _levelled(world, obj, quat_to_matrix(pose.orientation))
+            corners = (sc.box_corners(obj) - centre) @ quat_to_matrix(pose.orientation) @ rot.T
+            centre = np.r_[at, world.profile.workspace.table_height_m - corners[:, 2].min()]
+            corners = corners + centre
+            pose = SimpleNamespace(position=tuple(centre), orientation=matrix_to_quat(rot))
         top_z, bottom_z = corners[:, 2].max(), corners[:, 2].min()
         approach = getattr(skill, "approach", "side")
         if approach == "side":
@@ -704,15 +710,9 @@ def _holds(world, obj: str, ee: np.ndarray) -> list[tuple[np.ndarray, np.ndarray
     arm over the human palm often cannot turn the hand a full 60 deg; on deliver/coke seed 1005
     the can, turned a third of the way and let go at 48 deg, fell flat), then as it is held.
     The hand may turn about the aligned axis either way."""
-    from skillgraph.sim.predicates import UPRIGHT_KINDS
-
     pose = world.scene.pose(obj)
     centre = np.array(pose.position)
-    rot = quat_to_matrix(pose.orientation)
-    k = int(np.argmax(np.abs(rot[2])))
-    if world.scene.kind(obj) in UPRIGHT_KINDS and rot[2, 2] > -0.5:  # not upside down
-        k = 2
-    axis = rot[:, k] * (np.sign(rot[2, k]) or 1.0)
+    axis = _rest_axis(world, obj, quat_to_matrix(pose.orientation))
     corners = world.scene.box_corners(obj) - centre
     up = np.array([0.0, 0.0, 1.0])
     tilt = math.degrees(math.acos(min(1.0, float(axis @ up))))
@@ -724,6 +724,22 @@ def _holds(world, obj: str, ee: np.ndarray) -> list[tuple[np.ndarray, np.ndarray
     as_held = _vertical_axis(ee)
     out.append((ee[:3, 3] - centre, as_held, ee[:3, :3] @ as_held, -float(corners[:, 2].min())))
     return out
+
+
+def _rest_axis(world, obj: str, rot: np.ndarray) -> np.ndarray:
+    """The axis of ``obj`` (rotation ``rot``) that a put-down stands vertical, pointing up: its
+    own z for the kinds that stand on it (unless it is upside down), else its most vertical."""
+    from skillgraph.sim.predicates import UPRIGHT_KINDS
+
+    k = int(np.argmax(np.abs(rot[2])))
+    if world.scene.kind(obj) in UPRIGHT_KINDS and rot[2, 2] > -0.5:
+        k = 2
+    return rot[:, k] * (np.sign(rot[2, k]) or 1.0)
+
+
+def _levelled(world, obj: str, rot: np.ndarray) -> np.ndarray:
+    """``rot`` turned the least way that stands ``obj`` as a put-down does (its rest axis up)."""
+    return _rotation_between(_rest_axis(world, obj, rot), np.array([0.0, 0.0, 1.0])) @ rot
 
 
 # How far a held object is turned toward standing as it rests (_holds), when it is tilted more

@@ -105,12 +105,14 @@ class MotionBehaviour(Behaviour):
             yield
         self.segments.append(Segment(name, float(traj.duration), worst))
 
-    def hand_to(self, arm: str, posture: str, seconds: float = 0.6, force_scale: float = 1.0):
-        """Move the arm's hand to a named posture over ``seconds`` (linear in joint space)."""
+    def hand_to(self, arm: str, posture: str, seconds: float = 0.6, force_scale: float = 1.0,
+                frac: float = 1.0):
+        """Move the arm's hand to a named posture (or ``frac`` of the way there) over
+        ``seconds``, linear in joint space."""
         w = self.world
         hand = w.profile.hand_of(arm)
         start = w.robot.q_array(hand.joints)
-        goal = np.array(hand.postures[posture])
+        goal = start + frac * (np.array(hand.postures[posture]) - start)
         n = max(1, round(seconds * w.profile.control_rate_hz))
         for k in range(1, n + 1):
             q = start + (goal - start) * k / n
@@ -238,7 +240,8 @@ class _Checks:
         return self.path([q], touching)
 
     def path(self, qs: list[np.ndarray], touching: bool = False,
-             from_contact: bool = False, margin: bool = False, graze_m: float = 0.0) -> list[str]:
+             from_contact: bool = False, margin: bool = False, graze_m: float = 0.0,
+             fixed_ok: tuple[str, ...] = ()) -> list[str]:
         """Violations along the straight joint-space segments through ``qs``.
 
         Args:
@@ -249,6 +252,8 @@ class _Checks:
                 pressed on into the hand, which stopped the shoulder 0.86 rad behind its
                 command until it slipped past and threw the can).
             graze_m: with ``from_contact``, new contacts at most this deep are let pass.
+            fixed_ok: with ``from_contact``, obstacles (by name) contacts with which are let
+                pass: immovable ones a sweeping finger merely stops at, e.g. the table.
         """
         from skillgraph.kinematics.feasibility import check_path
 
@@ -266,6 +271,8 @@ class _Checks:
                 allowed = {key: d for key, d in allowed.items() if key in hits}
                 for key, c in hits.items():
                     if graze_m > 0.0 and c.depth_m <= graze_m:  # (a touch reads 0 mm deep)
+                        continue
+                    if c.other.split(":")[0] in fixed_ok:
                         continue
                     if key not in allowed or c.depth_m > allowed[key] + self.deepening_m:
                         out.append(f"{c.link} hits {c.other} ({c.depth_m * 1000:.1f} mm deep) "
@@ -314,8 +321,8 @@ class _HeldChecks(_Checks):
                 self._against.append((o.geometry(), place, name))
 
     def path(self, qs: list[np.ndarray], touching: bool = False,
-             from_contact: bool = False, margin: bool = False) -> list[str]:
-        return super().path(qs, touching, from_contact, margin) or self._held_path(qs)
+             from_contact: bool = False, margin: bool = False, **kw) -> list[str]:
+        return super().path(qs, touching, from_contact, margin, **kw) or self._held_path(qs)
 
     def _held_path(self, qs: list[np.ndarray]) -> list[str]:
         import coal
@@ -342,11 +349,19 @@ def _carry_checks(world, arm: str, obj: str) -> _Checks:
     return _Checks(world, touch=(obj,), skip=(obj,))
 
 
-def _with_posture(world, q: np.ndarray, arm: str, posture: str) -> np.ndarray:
+#: how deep an opening hand's fingers may graze something on their way (the sweep is sampled
+#: linearly in the joints; the fingers, position-controlled, nudge what they brush and stop
+#: at nothing): deeper, the opening is refused as one that would knock it over
+SWEEP_GRAZE_M = 0.002
+
+
+def _with_posture(world, q: np.ndarray, arm: str, posture: str, frac: float = 1.0) -> np.ndarray:
+    """``q`` with ``arm``'s hand at ``posture``, or ``frac`` of the way there from where it is."""
     hand = world.profile.hand_of(arm)
     q = q.copy()
     for j, v in zip(hand.joints, hand.postures[posture], strict=True):
-        q[world.model.index(j)] = v
+        i = world.model.index(j)
+        q[i] += frac * (v - q[i])
     return q
 
 
@@ -473,17 +488,37 @@ def _carry_speed(world, params) -> float:
     return 0.6 if getattr(how, "approach", "side") == "side" else 0.35
 
 
-def _raised_configs(world, arm: str, q: np.ndarray, heights=(0.08, 0.16)) -> list[np.ndarray]:
+def _raised_configs(world, arm: str, q: np.ndarray, heights=(0.08, 0.16),
+                    checks: _Checks | None = None) -> list[np.ndarray]:
     """``q`` with the hand carried straight up by each height, as it is oriented (continuation
     IK; the heights it cannot reach are left out): roadmap nodes for a carry, since lifting
-    the held object clear first takes the elbow off whatever the hand came from."""
+    the held object clear first takes the elbow off whatever the hand came from. With
+    ``checks``, a height whose continued configuration collides is solved again with restarts
+    for one clear of them: raised 8 or 16 cm with the hand kept as it was, the wrist turned
+    the closed thumb into the forearm (deliver/coke seed 1006, whose only way to the human
+    palm led up first)."""
     ee = world.model.frame_pose(q, world.profile.arms[arm].ee_frame)
     out = []
     for dz in heights:
-        up = _continue(world, arm, [_upright_target(ee[:3, 3] + [0, 0, dz], ee)], q)
+        target = _upright_target(ee[:3, 3] + [0, 0, dz], ee)
+        up = _continue(world, arm, [target], q)
+        if up is not None and checks is not None and checks.config(up):
+            res = _restarted_ik(world, arm).solve(target, up, accept=lambda c: not checks.config(c),
+                                                  max_rejections=20)
+            up = res.q if res.converged else up
         if up is not None:
             out.append(up)
     return out
+
+
+def _restarted_ik(world, arm: str):
+    """The arm's IK with random restarts (the motions' continuation IK has none), cached."""
+    from skillgraph.kinematics.ik import ArmIK
+
+    cache = world.__dict__.setdefault("_restarted_ik", {})
+    if arm not in cache:
+        cache[arm] = ArmIK(world.model, arm)
+    return cache[arm]
 
 
 def _escape_configs(world, arm: str, q: np.ndarray, step_m: float = 0.03) -> list[np.ndarray]:
@@ -796,7 +831,7 @@ class DeliverMotion(MotionBehaviour):
         plan: dict[str, np.ndarray] = {}
         start = w.q_full()
         ee = w.profile.arms[arm].ee_frame
-        lifts = _raised_configs(w, arm, start)
+        lifts = _raised_configs(w, arm, start, checks=checks)
 
         def check(arm_, frame, target, q_key):
             key_ee = w.model.frame_pose(q_key, ee)
@@ -805,7 +840,7 @@ class DeliverMotion(MotionBehaviour):
                 return ["pose above the hand unreachable"]
             # the human fingers reach toward the robot, under the elbow of an arm coming
             # from the middle of the table: over them, from above
-            via = lifts + _raised_configs(w, arm, q_above, (0.06, 0.12))
+            via = lifts + _raised_configs(w, arm, q_above, (0.06, 0.12), checks=checks)
             level = _level_edges(w, arm, start, q_above, p.obj)
             route, problems = _route(w, arm, start, q_above, checks, via_goal=via,
                                      from_contact=True, keeps=level)
@@ -860,7 +895,11 @@ class PlaceMotion(MotionBehaviour):
         start = w.q_full()
         ee = w.profile.arms[arm].ee_frame
         lifts = _raised_configs(w, arm, start)
-        releases = list(dict.fromkeys(["open", _release_posture(w, arm, p.obj)]))
+        # flat, else to the grasp's pre-shape; each all the way, else half-way (the fingers of
+        # a power grasp from above unfold 8 cm out on their way flat: in a cluttered middle
+        # every spot had them through the mug or the box, bar seed 11)
+        releases = [(name, frac) for frac in (1.0, 0.5)
+                    for name in dict.fromkeys(["open", _release_posture(w, arm, p.obj)])]
 
         def check(arm_, frame, target, q_key):
             key_ee = w.model.frame_pose(q_key, ee)
@@ -872,13 +911,21 @@ class PlaceMotion(MotionBehaviour):
                 return problems
             back = key_ee.copy()
             back[:3, 3] -= key_ee[:3, 2] * self.retreat_m
-            for posture in releases:  # the first whose opening and retreat are clear
-                q_open = _with_posture(w, q_key, arm, posture)
+            # the object stands where it is put: an obstacle for the hand leaving it
+            placed = _Checks(w, skip=(p.obj,), extra=(_held_obstacle(w, p.obj, ee, start, q_key),))
+            for release in releases:  # the first whose opening and retreat are clear
+                q_open = _with_posture(w, q_key, arm, *release)
                 q_back = _continue(w, arm, [_pose_target(back)], q_open)
                 if q_back is None:
                     problems = ["retreat from the spot unreachable"]
                     continue
-                problems = checks.config(q_open) or checks.path([q_open, q_back])
+                # the fingers' whole sweep, not only where they end: on bar seed 11 an opening
+                # clear at its end swung through the mug beside the spot and threw it 7 cm
+                problems = checks.path([q_key, q_open], from_contact=True, graze_m=SWEEP_GRAZE_M,
+                                       fixed_ok=("table",))
+                # a hand left half-closed must not drag the object up with it
+                leave = checks if release[1] == 1.0 else placed
+                problems = problems or leave.path([q_open, q_back], from_contact=release[1] < 1.0)
                 if not problems:
                     break
             if problems:
@@ -890,12 +937,10 @@ class PlaceMotion(MotionBehaviour):
             if problems:
                 return problems
             home = _arm_home(w, arm, q_back)
-            # on the way home the object stands where it was put: an obstacle like the others
-            placed = _Checks(w, skip=(p.obj,), extra=(_held_obstacle(w, p.obj, ee, start, q_key),))
             way_home, problems = _route(w, arm, q_back, home, placed)
             if problems:
                 return ["no way home after placing: " + problems[0]]
-            plan.update(route=route, key=[q_key], back=[q_back], home=way_home, release=posture)
+            plan.update(route=route, key=[q_key], back=[q_back], home=way_home, release=release)
             return []
 
         self.say("finding a free spot")
@@ -907,8 +952,9 @@ class PlaceMotion(MotionBehaviour):
         self.say(f"putting the {p.obj} down")
         yield from self.play("lower", [self.arm_dict(arm, plan["route"][-1]), self.arm_dict(arm, key)],
                              scale=0.3)
-        self.say(f"releasing to {plan['release']}")
-        yield from self.hand_to(arm, plan["release"], 0.6)
+        name, frac = plan["release"]
+        self.say(f"releasing to {name}" if frac == 1.0 else f"releasing {frac:.0%} of the way to {name}")
+        yield from self.hand_to(arm, name, 0.6, frac=frac)
         yield from self.wait(0.3)
         self.say("withdrawing")
         yield from self.play("retreat", [self.arm_dict(arm, key), self.arm_dict(arm, back)], scale=0.4)
@@ -938,7 +984,9 @@ class DropMotion(MotionBehaviour):
         def check(arm_, frame, target, q_key):
             key_ee = w.model.frame_pose(q_key, ee)
             q_open = _with_posture(w, q_key, arm, "open")
-            problems = checks.config(q_open)
+            # the fingers' sweep (the table stops a finger; an object it would throw)
+            problems = checks.path([q_key, q_open], from_contact=True, graze_m=SWEEP_GRAZE_M,
+                                   fixed_ok=("table",))
             if problems:
                 return problems
             q_back = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, self.retreat_m], key_ee)],

@@ -122,3 +122,66 @@ def test_a_put_down_pose_whose_object_would_land_off_its_goal_is_passed_over(wor
         for j, v in zip(world.profile.arms[arm].joints, key.q_arm, strict=True):
             q[world.model.index(j)] = v
         np.testing.assert_allclose(world.model.frame_pose(q, ee)[:3, 3], p0, atol=0.002)
+
+
+def test_a_tilted_held_object_is_checked_at_a_spot_as_it_will_stand_there(world):
+    """Bar seed 11: held tilted, the squashed can's box stood 6 cm tall, so the taker's reach
+    was checked for a tall object's centred grasp, not the grasp it would make once put down."""
+    import itertools
+    from types import SimpleNamespace
+
+    expert, lift_up = ExpertPolicy(), skills.get("lift_up")
+    params = SimpleNamespace(obj="coke", arm="right")
+    at = np.array([0.33, 0.0])
+    c, body = world.client, world.scene.body("coke")
+    pos, orn = (tuple(v) for v in c.getBasePositionAndOrientation(body))
+
+    def candidates():
+        return [p for _, p in itertools.islice(
+            expert.grasp_candidates(lift_up, params, world, at=at), 8)]
+
+    standing = candidates()
+    try:  # as in the hand: 12 cm up, tipped 35 deg
+        _, tipped = c.multiplyTransforms((0, 0, 0), c.getQuaternionFromEuler((0.6, 0, 0)), (0, 0, 0), orn)
+        c.resetBasePositionAndOrientation(body, (pos[0], pos[1], pos[2] + 0.12), tipped)
+        held = candidates()
+    finally:
+        c.resetBasePositionAndOrientation(body, pos, orn)
+    for a, b in zip(standing, held, strict=True):
+        np.testing.assert_allclose(b[:3, 3], a[:3, 3], atol=1e-3)
+
+
+def test_a_hand_opens_part_of_the_way_to_a_posture():
+    from skillgraph.sim.motion import _with_posture
+
+    w = SimWorld(load_robot("humanoid"), "bar", 0)
+    try:
+        hand = w.profile.hand_of("left")
+        idx = w.model.indices(hand.joints)
+        closed = _with_posture(w, w.q_full(), "left", "lift_up")
+        half = _with_posture(w, closed, "left", "open", 0.5)
+        np.testing.assert_allclose(half[idx], 0.5 * np.array(hand.postures["lift_up"]))
+        np.testing.assert_allclose(np.delete(half, idx), np.delete(closed, idx))
+    finally:
+        w.close()
+
+
+@pytest.mark.slow  # 100 s: a lift and a place
+def test_a_put_down_does_not_sweep_the_fingers_through_what_stands_beside_the_spot():
+    """Bar seed 11: the flat opening's end was clear, but on its way the fingers swung through
+    the mug beside the spot and threw it 7 cm."""
+    from skillgraph.graph import SkillGraph
+    from skillgraph.runtime import Executor
+
+    w = SimWorld(load_robot("humanoid"), "bar", 11, policy=ExpertPolicy())
+    try:
+        mug = np.array(w.scene.pose("mug").position)
+        g = SkillGraph()
+        a = g.add("lift_up", {"obj": "coke", "arm": "left"})
+        g.add("place", {"obj": "coke", "arm": "left", "region": "middle", "toward": "right",
+                        "approach": "top", "then": "lift_up"}, after=[a])
+        report = Executor().run(g, w)
+        assert report.ok, report.reason
+        assert np.linalg.norm(np.array(w.scene.pose("mug").position) - mug) < 0.005
+    finally:
+        w.close()
