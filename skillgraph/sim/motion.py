@@ -533,6 +533,24 @@ def _escape_configs(world, arm: str, q: np.ndarray, step_m: float = 0.03) -> lis
     return out
 
 
+def _turned_configs(world, arm: str, q: np.ndarray, degrees=(15, -15, 30, -30, 45, -45),
+                    heights=(0.0, 0.04, 0.08)) -> list[np.ndarray]:
+    """``q`` with the hand turned about the vertical through it by each angle, at each height
+    above where it is (continuation IK; what it cannot reach is left out). An upright held
+    object stays upright."""
+    ee = world.model.frame_pose(q, world.profile.arms[arm].ee_frame)
+    out = []
+    for deg in degrees:
+        c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+        turned = ee.copy()
+        turned[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ ee[:3, :3]
+        for dz in heights:
+            moved = _continue(world, arm, [_pose_target(_raised(turned, dz))], q)
+            if moved is not None:
+                out.append(moved)
+    return out
+
+
 def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks,
            via_goal: list[np.ndarray] = (), from_contact: bool = False,
            seed: int = 0, keeps=None) -> tuple[list[np.ndarray], list[str]]:
@@ -588,6 +606,14 @@ def _route(world, arm: str, start: np.ndarray, goal: np.ndarray, checks: _Checks
         # the hand moved a few cm down, back along its lift, or sideways first; tried only
         # now, so a way found without them stays the one taken
         nodes += _escape_configs(world, arm, start)
+        way = over_roadmap([*nodes, goal])
+    if way is None:
+        # the hand turned about the vertical where it is (and raised) first: the turn swings
+        # the elbow, which on deliver/coke seed 1006 hung over the human fingers and dipped
+        # into them on every way out; only turns the arm leaves the start for clear of
+        # everything, so the roadmap stays small
+        nodes += [q for q in _turned_configs(world, arm, start)
+                  if not checks.config(q) and checks.segment(start, q, from_contact)]
         way = over_roadmap([*nodes, goal])
     if way is not None:
         return way, []

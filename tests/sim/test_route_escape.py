@@ -53,3 +53,34 @@ def test_the_squashed_can_whose_lift_ended_on_a_finger_is_delivered():
     r = run_one_request("Hand me the squashed Coke", 4)
     assert r.ok, r.reason
     assert r.plan == "lift_up -> deliver"
+
+
+def test_turned_moves_turn_the_hand_about_the_vertical_where_it_is_and_above(world):
+    """Deliver/coke seed 1006: the elbow hung over the human fingers, and every way out but
+    one that first turned the hand about the vertical (which swings the elbow) dipped into
+    them."""
+    from tests.sim.test_grasp_lift import _side_grasp
+
+    q0, ee0 = _side_grasp(world)
+    frame = world.profile.arms["right"].ee_frame
+    moves = motion._turned_configs(world, "right", q0, degrees=(15, -15, 30, -30),
+                                   heights=(0.0, 0.04))
+    assert len(moves) >= 4
+    turns = set()
+    for q in moves:
+        ee = world.model.frame_pose(q, frame)
+        d = ee[:3, 3] - ee0[:3, 3]
+        assert np.linalg.norm(d[:2]) < 1e-3 and min(abs(d[2]), abs(d[2] - 0.04)) < 1e-3
+        rel = ee[:3, :3] @ ee0[:3, :3].T  # a turn about the world's vertical
+        np.testing.assert_allclose(rel[:, 2], [0.0, 0.0, 1.0], atol=0.01)  # IK: 1 deg
+        turns.add(round(float(np.degrees(np.arctan2(rel[1, 0], rel[0, 0])))))
+    assert turns <= {15, -15, 30, -30} and len(turns) >= 2
+
+
+@pytest.mark.slow  # 2-3 min: a lift and a delivery
+def test_the_coke_whose_elbow_hung_over_the_human_fingers_is_delivered():
+    from skillgraph.bench import CASES, run_trial
+
+    case = {c.name: c for c in CASES}["deliver/coke"]
+    t = run_trial(case, 1006)
+    assert t.ok, t.reason
