@@ -116,8 +116,9 @@ class ExpertPolicy:
             # the squashed can's box stood 6.2 cm tall, not 4, and was checked as a tall
             # object's centred grasp, which the right arm reached where its real grasp was
             # refused (bar seed 11: the pass put it at a spot the taker then failed at)
-            rot = _levelled(world, obj, quat_to_matrix(pose.orientation))
-            corners = (sc.box_corners(obj) - centre) @ quat_to_matrix(pose.orientation) @ rot.T
+            now = quat_to_matrix(pose.orientation)
+            rot = _levelled(world, obj, now)
+            corners = (corners - centre) @ now @ rot.T
             centre = np.r_[at, world.profile.workspace.table_height_m - corners[:, 2].min()]
             corners = corners + centre
             pose = SimpleNamespace(position=tuple(centre), orientation=matrix_to_quat(rot))

@@ -15,6 +15,7 @@ own under the ``skillgraph.motions`` entry points.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Generator
 from typing import NamedTuple
@@ -281,6 +282,13 @@ class _Checks:
                     return out
         return out
 
+    def sweep(self, closed: np.ndarray, opened: np.ndarray) -> list[str]:
+        """Violations of a hand opening from ``closed`` to ``opened``, over the fingers' whole
+        sweep: the table is let pass (it stops a finger), other contacts up to
+        ``SWEEP_GRAZE_M`` deep too (a brush nudges; deeper, it would knock the object over)."""
+        return self.path([closed, opened], from_contact=True, graze_m=SWEEP_GRAZE_M,
+                         fixed_ok=("table",))
+
     def segment(self, a: np.ndarray, b: np.ndarray, from_contact: bool = False,
                 margin: bool = False) -> bool:
         """Whether the straight segment a-b is clear (memoised: roadmap edges are shared)."""
@@ -369,12 +377,7 @@ def _continue(world, arm: str, targets, seed: np.ndarray, step_m: float = 0.02):
     """IK by continuation: follow a straight Cartesian line to each target in ``step_m`` steps,
     each solve seeded by the last and never restarted, so consecutive configurations stay close
     (no elbow flips mid-motion). Returns the configuration at the end, or None if it stalls."""
-    from skillgraph.kinematics.ik import ArmIK
-
-    cache = world.__dict__.setdefault("_continuation_ik", {})
-    if arm not in cache:
-        cache[arm] = ArmIK(world.model, arm, restarts=0)
-    ik = cache[arm]
+    ik = _arm_ik(world, arm, restarts=0)
     q = seed
     ee = world.profile.arms[arm].ee_frame
     for target in targets:
@@ -503,22 +506,24 @@ def _raised_configs(world, arm: str, q: np.ndarray, heights=(0.08, 0.16),
         target = _upright_target(ee[:3, 3] + [0, 0, dz], ee)
         up = _continue(world, arm, [target], q)
         if up is not None and checks is not None and checks.config(up):
-            res = _restarted_ik(world, arm).solve(target, up, accept=lambda c: not checks.config(c),
-                                                  max_rejections=20)
+            res = _arm_ik(world, arm).solve(target, up, accept=lambda c: not checks.config(c),
+                                            max_rejections=20)
             up = res.q if res.converged else up
         if up is not None:
             out.append(up)
     return out
 
 
-def _restarted_ik(world, arm: str):
-    """The arm's IK with random restarts (the motions' continuation IK has none), cached."""
+def _arm_ik(world, arm: str, restarts: int | None = None):
+    """The arm's IK, cached on the world: with ``restarts`` random restarts (None: ArmIK's
+    default; the continuation IK has none)."""
     from skillgraph.kinematics.ik import ArmIK
 
-    cache = world.__dict__.setdefault("_restarted_ik", {})
-    if arm not in cache:
-        cache[arm] = ArmIK(world.model, arm)
-    return cache[arm]
+    cache = world.__dict__.setdefault("_motion_ik", {})
+    if (arm, restarts) not in cache:
+        kw = {} if restarts is None else {"restarts": restarts}
+        cache[arm, restarts] = ArmIK(world.model, arm, **kw)
+    return cache[arm, restarts]
 
 
 def _escape_configs(world, arm: str, q: np.ndarray, step_m: float = 0.03) -> list[np.ndarray]:
@@ -937,8 +942,10 @@ class PlaceMotion(MotionBehaviour):
                 return problems
             back = key_ee.copy()
             back[:3, 3] -= key_ee[:3, 2] * self.retreat_m
-            # the object stands where it is put: an obstacle for the hand leaving it
-            placed = _Checks(w, skip=(p.obj,), extra=(_held_obstacle(w, p.obj, ee, start, q_key),))
+            # the object stands where it is put: an obstacle for the hand leaving it (built
+            # only for a candidate that needs it: a checker costs a geometry model)
+            placed = functools.cache(lambda: _Checks(
+                w, skip=(p.obj,), extra=(_held_obstacle(w, p.obj, ee, start, q_key),)))
             for release in releases:  # the first whose opening and retreat are clear
                 q_open = _with_posture(w, q_key, arm, *release)
                 q_back = _continue(w, arm, [_pose_target(back)], q_open)
@@ -947,10 +954,9 @@ class PlaceMotion(MotionBehaviour):
                     continue
                 # the fingers' whole sweep, not only where they end: on bar seed 11 an opening
                 # clear at its end swung through the mug beside the spot and threw it 7 cm
-                problems = checks.path([q_key, q_open], from_contact=True, graze_m=SWEEP_GRAZE_M,
-                                       fixed_ok=("table",))
+                problems = checks.sweep(q_key, q_open)
                 # a hand left half-closed must not drag the object up with it
-                leave = checks if release[1] == 1.0 else placed
+                leave = checks if release[1] == 1.0 else placed()
                 problems = problems or leave.path([q_open, q_back], from_contact=release[1] < 1.0)
                 if not problems:
                     break
@@ -963,7 +969,7 @@ class PlaceMotion(MotionBehaviour):
             if problems:
                 return problems
             home = _arm_home(w, arm, q_back)
-            way_home, problems = _route(w, arm, q_back, home, placed)
+            way_home, problems = _route(w, arm, q_back, home, placed())
             if problems:
                 return ["no way home after placing: " + problems[0]]
             plan.update(route=route, key=[q_key], back=[q_back], home=way_home, release=release)
@@ -1011,8 +1017,7 @@ class DropMotion(MotionBehaviour):
             key_ee = w.model.frame_pose(q_key, ee)
             q_open = _with_posture(w, q_key, arm, "open")
             # the fingers' sweep (the table stops a finger; an object it would throw)
-            problems = checks.path([q_key, q_open], from_contact=True, graze_m=SWEEP_GRAZE_M,
-                                   fixed_ok=("table",))
+            problems = checks.sweep(q_key, q_open)
             if problems:
                 return problems
             q_back = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, self.retreat_m], key_ee)],
