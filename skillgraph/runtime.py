@@ -5,6 +5,11 @@ completion, verify its effects on the live state. A failed attempt is retried up
 ``max_attempts``; a refused or exhausted node falls to its alternatives; when those fail too, the
 planner is asked for a new graph from the current state (recovery at the failed node, not a
 restart). Everything lands in a :class:`RunReport`.
+
+A refusal is remembered with the world's :meth:`~skillgraph.world.World.fingerprint`: a
+re-plan that offers the same invocation from the same state is answered from the memo, not
+searched again ("Hand me the squashed Coke" seed 12: a refused delivery, offered again by
+both re-plans with nothing moved, searched for 8 min each time).
 """
 
 from __future__ import annotations
@@ -72,11 +77,13 @@ class Executor:
             from skillgraph.registry import skills
         self.config, self.skills, self.robot = config or ExecutorConfig(), skills, robot
         self.on_event = on_event or (lambda s: None)
+        self._refused: dict[tuple, str] = {}  # (invocation, world fingerprint) -> why
 
     def run(self, graph: SkillGraph, world: World, planner: Planner | None = None,
             instruction: str = "", context: PlanningContext | None = None) -> RunReport:
         t_start = time.perf_counter()
         graph.validate(world.state(), self.skills, self.robot)
+        self._refused = {}  # a memo per run: another world may hold another policy
         report = RunReport(outcome="success")
         done: list[Invocation] = []
         failures: list[Failure] = []
@@ -155,6 +162,13 @@ class Executor:
         params = skill.params(inv.params, node=node_id)
         name = skill.describe(params)
         behaviour = None
+        memo = self._memo_key(inv, world)
+        if memo in self._refused:
+            why = self._refused[memo]
+            nrep.attempts.append(AttemptReport(invocation=str(inv), status="refused", seconds=0.0,
+                                               reason=why))
+            self.on_event(f"{node_id} {name}: refused, as from this same state before: {why}")
+            return False
         for attempt in range(1, self.config.max_attempts + 1):
             t0 = time.perf_counter()
             missing = [lit for lit in skill.preconditions(params) if not world.holds(lit)]
@@ -171,6 +185,9 @@ class Executor:
                 status = self._tick(behaviour)
             except SkillGraphError as e:
                 if e.refusal:  # refused before moving: retrying cannot help
+                    memo = self._memo_key(inv, world)  # the state it was refused from
+                    if memo is not None:
+                        self._refused[memo] = str(e)
                     nrep.attempts.append(AttemptReport(invocation=str(inv), status="refused",
                                                        seconds=time.perf_counter() - t0, reason=str(e)))
                     self.on_event(f"{node_id} {name}: refused, {e}")
@@ -190,6 +207,11 @@ class Executor:
             if ok:
                 return True
         return False
+
+    @staticmethod
+    def _memo_key(inv: Invocation, world: World) -> tuple | None:
+        key = world.fingerprint()
+        return None if key is None else (str(inv), key)
 
     def _tick(self, behaviour) -> Status:
         status = Status.RUNNING

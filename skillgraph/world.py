@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import enum
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -88,6 +88,13 @@ class World(ABC):
     def observe(self) -> Observation:
         return Observation()
 
+    def fingerprint(self) -> Hashable | None:
+        """A key equal for two moments the world is in the same physical state (the robot's
+        joints, every object's pose), or None where it cannot tell. The executor does not run
+        again an invocation refused from a state with the same key: a refusal is decided
+        before moving, from that state alone, so it would be refused again."""
+        return None
+
     def recover(self) -> list[str]:
         """After a node failed, before the world is observed again for a re-plan: put the
         robot where it can see and start over (a simulated or real robot: empty arms home).
@@ -150,6 +157,9 @@ class SymbolicWorld(World):
 
     def state(self) -> State:
         return self.facts
+
+    def fingerprint(self) -> Hashable:
+        return self.facts  # the facts are all there is
 
     def behaviour(self, skill: Skill, params: SkillParams) -> Behaviour:
         return ApplyEffects(skill, params, self)

@@ -203,3 +203,59 @@ def test_fallback_planner_does_not_swallow_final_answers():
     with pytest.raises(sg.ObjectNotFoundError):
         sg.FallbackPlanner([Nothing(), Nothing()], final=(sg.ObjectNotFoundError,)).plan(
             "I want a unicorn", sg.Observation(), PlanningContext())
+
+
+class _RefusingWorld(sg.SymbolicWorld):
+    """A symbolic world whose ``refuse`` skill's behaviour is refused at setup (an infeasible
+    key pose), counting how often it was searched; ``moved`` changes the facts in between."""
+
+    def __init__(self, facts, refuse: str):
+        super().__init__(facts)
+        self.refuse, self.searched = refuse, 0
+
+    def behaviour(self, skill, params):
+        if skill.name != self.refuse:
+            return super().behaviour(skill, params)
+        world = self
+
+        class Refused(sg.world.ApplyEffects):
+            def setup(self):
+                world.searched += 1
+                raise sg.InfeasibleError(f"{skill.name} of fanta", ["the forearm hits the hand"])
+
+        return Refused(skill, params, self)
+
+
+class _SameGraph(sg.Planner):
+    """Re-plans the delivery of the held can, as a planner with no other way does."""
+
+    name = "same"
+
+    def __init__(self, world=None, moves: bool = False):
+        self.world, self.moves, self.calls = world, moves, 0
+
+    def plan(self, instruction, observation, context):
+        self.calls += 1
+        if self.moves:  # something was nudged between the tries: the state is not the same
+            self.world.facts = self.world.facts.apply([sg.Present(f"crumb{self.calls}")], [])
+        g = sg.SkillGraph()
+        g.add("deliver", {"obj": "fanta", "to": "hand"})
+        return Plan(graph=g, planner=self.name)
+
+
+@pytest.mark.parametrize("moves", [False, True])
+def test_a_refusal_from_the_same_state_is_not_searched_again(fanta_state, moves):
+    """Both re-plans offer the refused delivery again: from the same state it is answered from
+    the memo (searched once, said so, the same reason); once the state changed, searched again."""
+    held = fanta_state.apply([sg.Holding("right", "fanta")], [sg.HandEmpty("right"), sg.OnTable("fanta")])
+    world = _RefusingWorld(held, refuse="deliver")
+    g = sg.SkillGraph()
+    g.add("deliver", {"obj": "fanta", "to": "hand"})
+    events = []
+    report = sg.Executor(sg.ExecutorConfig(max_replans=2), on_event=events.append).run(
+        g, world, planner=_SameGraph(world, moves))
+    assert not report.ok and report.replans == 2
+    assert world.searched == (3 if moves else 1)
+    reasons = {a.reason for n in report.nodes for a in n.attempts}
+    assert reasons == {"deliver of fanta is infeasible: the forearm hits the hand"}
+    assert sum("as from this same state before" in e for e in events) == (0 if moves else 2)
