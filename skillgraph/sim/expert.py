@@ -57,6 +57,13 @@ class ExpertPolicy:
     top_grasp_heights_m = (0.004, 0.009, -0.006, 0.014)
     tall_m = 0.06  # taller than this, a top power grasp wraps the top instead
     tall_grasp_heights_m = (-0.032, -0.025, -0.018)  # palm 0.4-1.8 cm above the top
+    # ... set off toward the closed thumb too (``top_grasp_thumbward_m``, below). Centred, the
+    # hand let a tall can creep out of its wrapped top. lift_up/fanta (side blocked), bench
+    # seeds 1000-1019, held 10 s still, tipped 34 deg each way about the wrist, then swung 0.4
+    # rad at the shoulder: centred, 13 lifted and 6 of them lost; set off 1 cm, 16 lifted and
+    # 1 lost (in a swing); 2 cm, 19 lifted and 4 lost (in the swings). "I want Sprite" seeds 2,
+    # 11 and 17 let the can fall on the way to the human hand; set off 1 cm, all three deliver.
+    tall_grasp_thumbward_m = 0.01
     top_grasp_ahead_m = 0.01  # toward the fingertips (centred: the puck slips out, 0/3 seeds)
     # ... and the object's axis this far toward the side of the palm the closed thumb's tip
     # ends on (``_thumb_side``). Centred between the palm's edges, the humanoid's thumb and
@@ -137,7 +144,7 @@ class ExpertPolicy:
         else:  # top-down power grasp of a roughly round object: the hand's yaw is free
             # The closing fingers sweep down 2-4 cm below the grasp frame and pull the object
             # toward the thumb. A low one slides: the frame sits above it, a little toward the
-            # fingers. A tall one would tip over: the hand comes down round its top, centred.
+            # fingers. A tall one would tip over: the hand comes down round its top.
             tall = top_z - bottom_z > self.tall_m
             heights = self.tall_grasp_heights_m if tall else self.top_grasp_heights_m
             ahead = 0.0 if tall else self.top_grasp_ahead_m
@@ -148,8 +155,9 @@ class ExpertPolicy:
                 spec = world.profile.arms[params.arm].grasp(skill.name, "top")
                 heights = [bottom_z + h - top_z for h in self._gripper_heights(spec)]
                 ahead = 0.0
-            side = 0.0 if tall or self._centred else self.top_grasp_thumbward_m * self._thumb_side(
-                world, params.arm, skill.posture)
+            thumbward = self.tall_grasp_thumbward_m if tall else self.top_grasp_thumbward_m
+            side = 0.0 if self._centred else thumbward * self._thumb_side(world, params.arm,
+                                                                          skill.posture)
             if at is None:  # a pass's spot check (``can_grasp_at``) is not the grasp's search
                 self._offset_used = self._offset_used or bool(side)
             free = self._ik_yaw_rotations(skill, params, world, centre, [top_z + dz for dz in heights])

@@ -63,10 +63,12 @@ def test_lift_up_lifts_the_squashed_can(seed):
 
 
 @pytest.mark.sim
-def test_a_top_power_grasp_holds_the_squashed_can_toward_the_closed_thumb():
-    """The grasp frame of every lift_up candidate for the squashed can is set off from the can's
-    axis so that the can lies 2 cm toward the side of the palm the closed thumb's tip is on
-    (mirrored between the hands) and 1 cm behind the frame, toward the wrist."""
+@pytest.mark.parametrize("obj", ["coke", "fanta"])
+def test_a_top_power_grasp_holds_the_can_toward_the_closed_thumb(obj):
+    """The grasp frame of every lift_up candidate is set off from the can's axis so that the can
+    lies toward the side of the palm the closed thumb's tip is on (mirrored between the hands):
+    the squashed can 2 cm that way and 1 cm behind the frame, toward the wrist; a tall can,
+    which the hand wraps round its top, 1 cm that way."""
     from types import SimpleNamespace
 
     from skillgraph.registry import skills
@@ -76,7 +78,11 @@ def test_a_top_power_grasp_holds_the_squashed_can_toward_the_closed_thumb():
     w = SimWorld(load_robot("humanoid"), "bar", 1004)
     try:
         skill, expert = skills.get("lift_up"), ExpertPolicy()
-        centre = np.array(w.scene.pose("coke").position)
+        tall = obj == "fanta"
+        ahead = 0.0 if tall else expert.top_grasp_ahead_m
+        thumbward = expert.tall_grasp_thumbward_m if tall else expert.top_grasp_thumbward_m
+        assert thumbward > 0.005
+        centre = np.array(w.scene.pose(obj).position)
         sides = {}
         for arm in ("right", "left"):
             side = sides[arm] = expert._thumb_side(w, arm, skill.posture)
@@ -84,12 +90,12 @@ def test_a_top_power_grasp_holds_the_squashed_can_toward_the_closed_thumb():
             grasp = w.model.frame_pose(q, w.profile.arms[arm].ee_frame)
             thumb = np.linalg.inv(grasp) @ w.model.frame_pose(q, f"{arm[0]}_thumb_distal")[:, 3]
             assert np.sign(thumb[1]) == side          # the closed thumb's tip is on that side
-            params = SimpleNamespace(obj="coke", arm=arm)
+            params = SimpleNamespace(obj=obj, arm=arm)
             for _, pose in itertools.islice(expert.grasp_candidates(skill, params, w), 60):
                 x, y = pose[:3, 0], pose[:3, 1]   # toward the fingertips; across the palm
-                off = expert.top_grasp_ahead_m * x - side * expert.top_grasp_thumbward_m * y
+                off = ahead * x - side * thumbward * y
                 np.testing.assert_allclose(pose[:2, 3] - centre[:2], off[:2], atol=1e-9)
-                assert side * (centre - pose[:3, 3])[:2] @ y[:2] > 0.015  # rolled up to 20 deg
+                assert side * (centre - pose[:3, 3])[:2] @ y[:2] > 0.75 * thumbward  # rolled <= 20 deg
         assert sides == {"right": -1.0, "left": 1.0}
     finally:
         w.close()
@@ -131,14 +137,17 @@ def test_a_top_power_grasp_is_searched_again_centred_when_no_offset_pose_is_acce
 
 @pytest.mark.slow
 @pytest.mark.sim
-@pytest.mark.parametrize("seed", [1002, 1004])
-def test_the_squashed_can_stays_in_the_hand_held_still_and_tipped(seed):
+@pytest.mark.parametrize(("case", "seed"), [("lift_up/coke", 1002), ("lift_up/coke", 1004),
+                                            ("lift_up/fanta (side blocked)", 1001),
+                                            ("lift_up/fanta (side blocked)", 1013)])
+def test_a_top_grasped_can_stays_in_the_hand_held_still_and_tipped(case, seed):
     """Lifted, held still for 3 s, then the palm tipped 34 deg about the wrist each way: with
-    the can centred between the palm's edges the hand lost it in the hold (1004) or the first
-    tip (1002)."""
+    the can centred between the palm's edges the hand lost the squashed can in the hold (1004)
+    or the first tip (1002), and the tall Fanta, wrapped round its top, in the second or third
+    tip (1013, 1001)."""
     from skillgraph.predicates import Holding
 
-    case = CASE["lift_up/coke"]
+    case = CASE[case]
     profile = load_robot("humanoid")
     w = case_world(case, profile, seed, ExpertPolicy())
     try:
@@ -154,7 +163,7 @@ def test_the_squashed_can_stays_in_the_hand_held_still_and_tipped(seed):
             for k in range(1, n + 1):
                 w.robot.command(dict(zip(joints, q0 + (goal - q0) * k / n, strict=True)))
                 w.step(1)
-            assert Holding(arm, "coke") in w.state(), (wrist_pitch, seconds)
+            assert Holding(arm, case.obj) in w.state(), (wrist_pitch, seconds)
     finally:
         w.close()
 
