@@ -350,11 +350,11 @@ class _HeldChecks(_Checks):
 
 
 def _carry_checks(world, arm: str, obj: str) -> _Checks:
-    """Checks for carrying ``obj`` to the human hand: with a parallel gripper, the held object
-    too (:class:`_HeldChecks`); the humanoid's carries are checked as they always were."""
-    if world.profile.hand_of(arm).is_gripper:
-        return _HeldChecks(world, arm, obj, touch=(obj,), skip=(obj,))
-    return _Checks(world, touch=(obj,), skip=(obj,))
+    """Checks for carrying ``obj`` to the human hand: the arm, and the held object against the
+    human hand (:class:`_HeldChecks`). For grippers first; on the humanoid the carry ("I want
+    Fanta" seed 17) swung a tall can held from above, its hand tipped 25 deg, through the
+    human hand, which knocked it out of the fingers."""
+    return _HeldChecks(world, arm, obj, touch=(obj,), skip=(obj,))
 
 
 #: how deep an opening hand's fingers may graze something on their way (the sweep is sampled

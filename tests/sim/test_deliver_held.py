@@ -136,6 +136,26 @@ def test_a_carry_may_not_tip_what_a_top_power_grasp_holds(world):
     assert motion._tilting(world, "right", [q0, q0], "coke") == []
 
 
+def test_the_humanoids_carry_keeps_the_held_object_off_the_human_hand():
+    """The arm is clear, the object in the hand is not: a carry that swings it through the
+    human hand is refused. ("I want Fanta" seed 17: the hand, tipped 25 deg, swung the tall can
+    it held from above through the human hand, which knocked it out.) Here the can stands in
+    the human palm, rigidly "held" by the hanging right hand."""
+    w = SimWorld(load_robot("humanoid"), scene_spec("bar").only("fanta", "hand"), 0)
+    try:
+        palm = w.handover_pose()
+        body = w.scene.body("fanta")
+        _, orn = w.client.getBasePositionAndOrientation(body)
+        w.client.resetBasePositionAndOrientation(body, (palm[:3, 3] + [0, 0, 0.03]).tolist(), orn)
+        q = w.q_full()
+        arm_only = motion._Checks(w, touch=("fanta",), skip=("fanta",))
+        assert arm_only.config(q) == []
+        problems = motion._carry_checks(w, "right", "fanta").config(q)
+        assert problems and problems[0].startswith("the held object hits the hand"), problems
+    finally:
+        w.close()
+
+
 @pytest.mark.slow
 @pytest.mark.sim
 @pytest.mark.parametrize("seed", [
@@ -209,3 +229,26 @@ def _raised(world, q, dz, dy=0.0):
     pose = world.model.frame_pose(q, world.profile.arms["right"].ee_frame).copy()
     pose[:3, 3] += [0.0, dy, dz]
     return pose
+
+
+@pytest.mark.slow
+@pytest.mark.sim
+def test_a_tall_can_taken_from_above_by_the_far_arm_is_delivered():
+    """"I want Fanta" seed 17 as the planner runs it: the right arm's side grasp is refused, it
+    takes the can from above, and carries it to the human hand. The carry swung the can
+    through the human hand (the arm alone was checked) and it fell."""
+    from skillgraph.graph import SkillGraph
+    from skillgraph.predicates import Delivered
+    from skillgraph.runtime import Executor, ExecutorConfig
+
+    profile = load_robot("humanoid")
+    w = SimWorld(profile, "bar", 17, policy=ExpertPolicy())
+    try:
+        g = SkillGraph()
+        grasp = g.add("lift_up", {"obj": "fanta", "arm": "right"})
+        g.add("deliver", {"obj": "fanta", "arm": "right", "to": "hand"}, after=[grasp])
+        report = Executor(ExecutorConfig(max_attempts=1, max_replans=0), robot=profile).run(g, w)
+        assert report.ok, report.reason
+        assert Delivered("fanta", "hand") in w.state()
+    finally:
+        w.close()

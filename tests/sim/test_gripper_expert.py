@@ -121,11 +121,11 @@ def test_gripper_fingers_are_geared_together(robot, constraints):
         assert q[a] < 0.035 and q[b] == pytest.approx(q[a], abs=2e-3)
 
 
-def test_the_carry_checks_of_a_gripper_include_the_held_object():
-    for robot, kind in (("desktop", motion._HeldChecks), ("humanoid", motion._Checks)):
+def test_the_carry_checks_include_the_held_object_on_every_hand():
+    for robot in ("desktop", "humanoid"):  # a gripper's jaws, a dexterous hand
         w = SimWorld(load_robot(robot), scene_spec("bar").only("fanta", "hand"), 0)
         try:
-            assert type(motion._carry_checks(w, "right", "fanta")) is kind
+            assert type(motion._carry_checks(w, "right", "fanta")) is motion._HeldChecks
         finally:
             w.close()
 
