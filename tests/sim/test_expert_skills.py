@@ -137,17 +137,27 @@ def test_a_top_power_grasp_is_searched_again_centred_when_no_offset_pose_is_acce
 
 @pytest.mark.slow
 @pytest.mark.sim
-@pytest.mark.parametrize(("case", "seed"), [("lift_up/coke", 1002), ("lift_up/coke", 1004),
-                                            ("lift_up/fanta (side blocked)", 1001),
-                                            ("lift_up/fanta (side blocked)", 1013)])
-def test_a_top_grasped_can_stays_in_the_hand_held_still_and_tipped(case, seed):
+@pytest.mark.parametrize("seed", [1002, 1004])
+def test_the_squashed_can_stays_in_the_hand_held_still_and_tipped(seed):
     """Lifted, held still for 3 s, then the palm tipped 34 deg about the wrist each way: with
-    the can centred between the palm's edges the hand lost the squashed can in the hold (1004)
-    or the first tip (1002), and the tall Fanta, wrapped round its top, in the second or third
-    tip (1013, 1001)."""
+    the can centred between the palm's edges the hand lost it in the hold (1004) or the first
+    tip (1002)."""
+    _held_still_and_tipped("lift_up/coke", seed, hold_s=3.0)
+
+
+@pytest.mark.slow
+@pytest.mark.sim
+@pytest.mark.parametrize("seed", [1001, 1013])
+def test_a_tall_can_taken_from_above_stays_in_the_hand_held_still_and_tipped(seed):
+    """The same for the Fanta the hand wraps round its top, held 10 s first: centred, it crept
+    out in the wrist's second (1013) or third (1001) tip."""
+    _held_still_and_tipped("lift_up/fanta (side blocked)", seed, hold_s=10.0)
+
+
+def _held_still_and_tipped(case_name: str, seed: int, hold_s: float) -> None:
     from skillgraph.predicates import Holding
 
-    case = CASE[case]
+    case = CASE[case_name]
     profile = load_robot("humanoid")
     w = case_world(case, profile, seed, ExpertPolicy())
     try:
@@ -156,7 +166,7 @@ def test_a_top_grasped_can_stays_in_the_hand_held_still_and_tipped(case, seed):
         assert report.ok, report.reason
         (arm,) = [p.arm for p in w.state() if isinstance(p, Holding)]
         joints = profile.arms[arm].joints
-        for wrist_pitch, seconds in ((0.0, 3.0), (0.6, 1.5), (-0.6, 1.5), (-0.6, 1.5), (0.6, 1.5)):
+        for wrist_pitch, seconds in ((0.0, hold_s), (0.6, 1.5), (-0.6, 1.5), (-0.6, 1.5), (0.6, 1.5)):
             q0 = w.robot.q_array(joints)
             goal = q0 + np.r_[0, 0, 0, 0, 0, wrist_pitch]
             n = round(seconds * profile.control_rate_hz)
