@@ -88,9 +88,9 @@ class SimWorld(World):
 
     def fingerprint(self) -> tuple:
         """The joints to 1 mrad, the objects' positions to 1 mm and orientations to 1e-3, who
-        has taken what and which skill holds what: what the expert's and the checks' answers depend on (both are
-        seeded, not timed). Rounded so that a settled scene keys alike; one on a rounding
-        edge only misses the executor's memo of refusals."""
+        has taken what and which skill holds what: what the expert's and the checks' answers
+        depend on (both are seeded, not timed). Rounded so that a settled scene keys alike;
+        one on a rounding edge only misses the executor's memo of refusals."""
         joints = tuple(np.round(self.q_full(), 3))
         poses = tuple((n, tuple(np.round(p.position, 3)), tuple(np.round(p.orientation, 3)))
                       for n, p in sorted((n, self.scene.pose(n)) for n in self.scene.names()))
