@@ -25,6 +25,7 @@ import numpy as np
 from skillgraph.errors import InfeasibleError
 from skillgraph.predicates import Delivered
 from skillgraph.registry import Registry
+from skillgraph.sim.pose import quat_to_matrix
 from skillgraph.skill import Skill, SkillParams
 from skillgraph.world import Behaviour, Status
 
@@ -155,6 +156,50 @@ class MotionBehaviour(Behaviour):
         for _ in range(n):
             self.world.step(max(1, round(1.0 / (self.world.profile.control_rate_hz * self.world.client.time_step_s))))
             yield
+
+    def stand_up(self, arm: str, obj: str, q: np.ndarray, checks, tries: int = 3):
+        """Before letting a held tall object go, turn the hand about the object's centre until
+        the object stands as it will rest (within :data:`STAND_UP_TOL_DEG`), as it is held now,
+        not as it was planned: a can wrapped from above turns in the fingers as it is carried
+        and lowered ("I want Fanta" seed 12: planned upright at the human palm, it arrived
+        10.8 deg off, was lowered to 20 deg and toppled off the palm when let go). The turn
+        raises the object's lowest point. A turn whose path ``checks`` refuse is not made.
+
+        Args:
+            q: the configuration the arm was last commanded to (where it stands).
+
+        Returns (through ``yield from``): the configuration the arm ends at, or None if it did
+        not move (already upright, not tall, or no clear turn).
+        """
+        from skillgraph.kinematics.ik import Target
+        from skillgraph.sim.expert import _rest_axis
+
+        w = self.world
+        if not _topples(w, obj):
+            return None
+        ee = w.profile.arms[arm].ee_frame
+        moved = None
+        for _ in range(tries):
+            pose = w.scene.pose(obj)
+            centre = np.array(pose.position)
+            axis = _rest_axis(w, obj, quat_to_matrix(pose.orientation))
+            tilt = math.degrees(math.acos(min(1.0, float(axis[2]))))
+            if tilt <= STAND_UP_TOL_DEG:
+                break
+            # the object's axis up, its centre where it is; the turn about the vertical is free
+            now = w.model.frame_pose(q, ee)
+            target = Target.axis_aligned(centre, now[:3, :3].T @ axis, [0.0, 0.0, 1.0],
+                                         point_local=now[:3, :3].T @ (centre - now[:3, 3]))
+            q_up = _continue(w, arm, [target], q)
+            problems = ["unreachable"] if q_up is None else checks.path([q, q_up], from_contact=True)
+            if problems:
+                self.say(f"the {obj} is {tilt:.0f} deg off upright; not turned ({problems[0]})")
+                break
+            self.say(f"standing the {obj} up ({tilt:.0f} deg off upright)")
+            yield from self.play("stand up", [self.arm_dict(arm, q), self.arm_dict(arm, q_up)], scale=0.3)
+            yield from self.wait(0.2)
+            q = moved = q_up
+        return moved
 
     def arm_dict(self, arm: str, q_full: np.ndarray) -> dict[str, float]:
         m = self.world.model
@@ -371,6 +416,23 @@ def _with_posture(world, q: np.ndarray, arm: str, posture: str, frac: float = 1.
         i = world.model.index(j)
         q[i] += frac * (v - q[i])
     return q
+
+
+#: how far off standing a held tall object may be let go (deg): a can let go at 20 deg toppled
+#: off the human palm, one at 2 deg stood
+STAND_UP_TOL_DEG = 5.0
+
+
+def _topples(world, obj: str) -> bool:
+    """Whether ``obj`` stands taller than its narrowest base is wide (along the axis it rests
+    on): let go tipped, such a thing falls over; a flat one settles."""
+    from skillgraph.sim.expert import _rest_axis
+
+    rot = quat_to_matrix(world.scene.pose(obj).orientation)
+    lo, hi = (np.array(b) for b in world.scene[obj].model.bounds_m)
+    size = hi - lo
+    k = int(np.argmax(np.abs(rot.T @ _rest_axis(world, obj, rot))))
+    return bool(size[k] > min(np.delete(size, k)))
 
 
 def _continue(world, arm: str, targets, seed: np.ndarray, step_m: float = 0.02):
@@ -890,12 +952,18 @@ class DeliverMotion(MotionBehaviour):
         self.say("lowering onto the palm")
         yield from self.play("lower", [self.arm_dict(arm, plan["route"][-1]), self.arm_dict(arm, plan["key"])],
                              scale=0.4)
+        key, back = plan["key"], plan["back"]
+        stood = yield from self.stand_up(arm, p.obj, key, checks)
+        if stood is not None:  # the retreat leaves from where the hand now is
+            stood_ee = w.model.frame_pose(stood, ee)
+            key, back = stood, _continue(
+                w, arm, [_upright_target(stood_ee[:3, 3] + [0, 0, 0.10], stood_ee)], stood)
+            back = stood if back is None else back
         self.say("releasing")
         yield from self.hand_to(arm, "open", 0.6)
         yield from self.wait(0.3)
         self.say("retreating")
-        yield from self.play("retreat", [self.arm_dict(arm, plan["key"]), self.arm_dict(arm, plan["back"])],
-                             scale=0.5)
+        yield from self.play("retreat", [self.arm_dict(arm, key), self.arm_dict(arm, back)], scale=0.5)
         yield from self.wait(0.8)
         self.say("done")
         return Status.SUCCESS

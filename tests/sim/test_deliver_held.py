@@ -15,7 +15,9 @@ import pytest
 from skillgraph.bench import CASES, run_trial
 from skillgraph.registry import load_robot, skills
 from skillgraph.sim import motion
-from skillgraph.sim.expert import LEVEL_FRACTIONS, ExpertPolicy, _holds, _rotation_between
+from skillgraph.kinematics.ik import Target
+from skillgraph.sim.expert import LEVEL_FRACTIONS, ExpertPolicy, _holds, _ik_seeds, _rotation_between
+from skillgraph.sim.pose import matrix_to_quat
 from skillgraph.sim.scene import scene_spec
 from skillgraph.sim.world import SimWorld
 
@@ -233,16 +235,19 @@ def _raised(world, q, dz, dy=0.0):
 
 @pytest.mark.slow
 @pytest.mark.sim
-def test_a_tall_can_taken_from_above_by_the_far_arm_is_delivered():
-    """"I want Fanta" seed 17 as the planner runs it: the right arm's side grasp is refused, it
-    takes the can from above, and carries it to the human hand. The carry swung the can
-    through the human hand (the arm alone was checked) and it fell."""
+@pytest.mark.parametrize("seed", [17, 12])
+def test_a_tall_can_taken_from_above_by_the_right_arm_is_delivered(seed):
+    """"I want Fanta" as the planner runs it: the right arm's side grasp is refused, it takes
+    the can from above, and carries it to the human hand. Seed 17: the carry swung the can
+    through the human hand (the arm alone was checked) and it fell. Seed 12: the can turned
+    in the fingers to 20 deg by the time it was on the palm, and toppled off it when let go
+    (it is now stood up first)."""
     from skillgraph.graph import SkillGraph
     from skillgraph.predicates import Delivered
     from skillgraph.runtime import Executor, ExecutorConfig
 
     profile = load_robot("humanoid")
-    w = SimWorld(profile, "bar", 17, policy=ExpertPolicy())
+    w = SimWorld(profile, "bar", seed, policy=ExpertPolicy())
     try:
         g = SkillGraph()
         grasp = g.add("lift_up", {"obj": "fanta", "arm": "right"})
@@ -252,3 +257,56 @@ def test_a_tall_can_taken_from_above_by_the_far_arm_is_delivered():
         assert Delivered("fanta", "hand") in w.state()
     finally:
         w.close()
+
+
+def _tilt_deg(world, obj: str) -> float:
+    return _angle_deg(world.scene.pose(obj).matrix()[:3, 2], UP)
+
+
+@pytest.mark.parametrize("tipped_deg", [20.0, -12.0])
+def test_a_tall_can_held_tipped_is_stood_up_before_it_is_let_go(world, tipped_deg):
+    # "I want Fanta" seed 12: a can wrapped from above turned in the fingers to 20 deg on the
+    # way to the human palm and toppled off it when let go. Here it is fixed to the hand, so
+    # it turns exactly with it: the turn must stand it up about its own centre.
+    arm, sc, cl = "right", world.scene, world.client
+    ee = world.profile.arms[arm].ee_frame
+    res = motion._arm_ik(world, arm).solve(
+        Target.axis_aligned([0.42, -0.22, 1.05], (0.0, 0.0, 1.0), (0.0, 0.0, -1.0)), _ik_seeds(world, arm)[-1])
+    assert res.converged
+    q_arm = {j: float(res.q[world.model.index(j)]) for j in world.profile.arms[arm].joints}
+    world.robot.reset(q_arm)
+    world.robot.command(q_arm)
+    hand = world.model.frame_pose(res.q, ee)
+    t = math.radians(tipped_deg)  # the can's top in the palm, tipped about the world x axis
+    rot = np.array([[1.0, 0.0, 0.0], [0.0, math.cos(t), -math.sin(t)], [0.0, math.sin(t), math.cos(t)]])
+    centre = hand[:3, 3] + rot @ [0.0, 0.0, -0.035]
+    body, quat = sc.body("fanta"), list(matrix_to_quat(rot))
+    cl.resetBasePositionAndOrientation(body, centre.tolist(), quat)
+    link = world.robot.link(ee)
+    state = cl.getLinkState(world.robot.id, link, computeForwardKinematics=True)
+    inv_p, inv_q = cl.invertTransform(state[4], state[5])
+    pos, orn = cl.multiplyTransforms(inv_p, inv_q, centre.tolist(), quat)
+    fix = cl.createConstraint(world.robot.id, link, body, -1, cl.JOINT_FIXED, [0, 0, 0], pos, [0, 0, 0], orn)
+    try:
+        assert math.isclose(_tilt_deg(world, "fanta"), abs(tipped_deg), abs_tol=0.5)
+        deliver = skills.get("deliver")
+        behaviour = motion.MotionBehaviour(deliver, deliver.params({"obj": "fanta", "arm": arm, "to": "hand"}), world)
+        gen = behaviour.stand_up(arm, "fanta", res.q, motion._Checks(world, touch=("fanta",), skip=("fanta",)))
+        try:
+            while True:
+                next(gen)
+        except StopIteration as stop:
+            moved = stop.value
+        assert moved is not None
+        assert _tilt_deg(world, "fanta") <= motion.STAND_UP_TOL_DEG
+        # turned about its centre: turned about the hand, it would have swung 7-12 mm
+        assert np.linalg.norm(np.array(sc.pose("fanta").position) - centre) < 0.003
+    finally:
+        cl.removeConstraint(fix)
+        world.robot.reset({j: float(world.model.home_q()[world.model.index(j)])
+                           for j in world.profile.arms[arm].joints})
+
+
+def test_only_what_stands_taller_than_it_is_wide_is_stood_up(world):
+    assert motion._topples(world, "fanta")
+    assert not motion._topples(world, "coke")  # the squashed can settles flat
