@@ -981,10 +981,25 @@ def _release_posture(world, arm: str, obj: str) -> str:
 
 class PlaceMotion(MotionBehaviour):
     """Carry the held object above a free spot, lower it onto the table, open the hand (flat,
-    else to the grasp's pre-shape), draw the hand back along the palm normal and take the arm
-    home (out of the other arm's way)."""
+    else to the grasp's pre-shape), draw the hand back along the palm normal (else straight
+    up) and take the arm home (out of the other arm's way)."""
 
     retreat_m = 0.08
+
+    def _retreats(self, key_ee: np.ndarray, top_m: float) -> list[np.ndarray]:
+        """Where the hand may withdraw to from ``key_ee``: back along the palm normal, then
+        (for a hand beside the object) straight up until it is ``retreat_m`` above the
+        object's top ``top_m``, the fingers sliding up its side and off it. A half-opened side
+        grasp's thumb still reaches round the can: drawn back, it went into the placed can at
+        every spot of a pass ("I want Sprite" seed 14)."""
+        back = key_ee.copy()
+        back[:3, 3] -= key_ee[:3, 2] * self.retreat_m
+        out = [back]
+        if key_ee[2, 2] > -0.7:  # the palm normal is not already pointing down
+            up = key_ee.copy()
+            up[2, 3] = max(up[2, 3], top_m) + self.retreat_m
+            out.append(up)
+        return out
 
     def run(self):
         w, p = self.world, self.params
@@ -1008,24 +1023,29 @@ class PlaceMotion(MotionBehaviour):
             problems = checks.path([q_above, q_key])
             if problems:
                 return problems
-            back = key_ee.copy()
-            back[:3, 3] -= key_ee[:3, 2] * self.retreat_m
             # the object stands where it is put: an obstacle for the hand leaving it (built
             # only for a candidate that needs it: a checker costs a geometry model)
             placed = functools.cache(lambda: _Checks(
                 w, skip=(p.obj,), extra=(_held_obstacle(w, p.obj, ee, start, q_key),)))
+            moved = key_ee @ np.linalg.inv(w.model.frame_pose(start, ee))
+            top = float((w.scene.box_corners(p.obj) @ moved[:3, :3].T + moved[:3, 3])[:, 2].max())
             for release in releases:  # the first whose opening and retreat are clear
                 q_open = _with_posture(w, q_key, arm, *release)
-                q_back = _continue(w, arm, [_pose_target(back)], q_open)
-                if q_back is None:
-                    problems = ["retreat from the spot unreachable"]
-                    continue
                 # the fingers' whole sweep, not only where they end: on bar seed 11 an opening
                 # clear at its end swung through the mug beside the spot and threw it 7 cm
                 problems = checks.sweep(q_key, q_open)
+                if problems:
+                    continue
                 # a hand left half-closed must not drag the object up with it
                 leave = checks if release[1] == 1.0 else placed()
-                problems = problems or leave.path([q_open, q_back], from_contact=release[1] < 1.0)
+                for way in self._retreats(key_ee, top):
+                    q_back = _continue(w, arm, [_pose_target(way)], q_open)
+                    if q_back is None:
+                        problems = ["retreat from the spot unreachable"]
+                        continue
+                    problems = leave.path([q_open, q_back], from_contact=release[1] < 1.0)
+                    if not problems:
+                        break
                 if not problems:
                     break
             if problems:

@@ -5,6 +5,8 @@ spot of the pass the flat hand's thumb swung out of opposition into the table, s
 was refused 40 times over and the can never reached the right hand.
 """
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -85,3 +87,29 @@ def test_fanta_seed_19_is_passed_and_delivered(monkeypatch):
     r = run_one_request("I want Fanta", 19)
     assert r.ok, r.reason
     assert r.plan == "side_grasp -> place -> side_grasp -> deliver"
+
+
+def test_a_side_placed_hand_withdraws_back_then_straight_up_past_the_top():
+    side = np.eye(4)  # palm normal (z) horizontal, toward the object
+    side[:3, :3] = [[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]
+    side[:3, 3] = [0.4, 0.1, 0.82]
+    back, up = motion.PlaceMotion._retreats(SimpleNamespace(retreat_m=0.08), side, top_m=0.88)
+    np.testing.assert_allclose(back[:3, 3], [0.32, 0.1, 0.82])
+    np.testing.assert_allclose(up[:3, 3], [0.4, 0.1, 0.96])  # 8 cm above the object's top
+    for pose in (back, up):
+        np.testing.assert_allclose(pose[:3, :3], side[:3, :3])
+    above = np.eye(4)  # from above: back along the normal is already up
+    above[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    above[:3, 3] = [0.4, 0.1, 0.9]
+    (only,) = motion.PlaceMotion._retreats(SimpleNamespace(retreat_m=0.08), above, top_m=0.88)
+    np.testing.assert_allclose(only[:3, 3], [0.4, 0.1, 0.98])
+
+
+@pytest.mark.slow
+def test_sprite_seed_14_is_passed_with_the_hand_withdrawn_upward_and_delivered():
+    """The pass's half-opened side grasp, drawn back, put its thumb through the placed can at
+    every spot; withdrawn straight up it is clear."""
+    from skillgraph.bench import run_one_request
+
+    r = run_one_request("I want Sprite", 14)
+    assert r.ok, r.reason
