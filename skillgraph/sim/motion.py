@@ -158,12 +158,13 @@ class MotionBehaviour(Behaviour):
             yield
 
     def stand_up(self, arm: str, obj: str, q: np.ndarray, checks, tries: int = 3):
-        """Before letting a held tall object go, turn the hand about the object's centre until
-        the object stands as it will rest (within :data:`STAND_UP_TOL_DEG`), as it is held now,
-        not as it was planned: a can wrapped from above turns in the fingers as it is carried
-        and lowered ("I want Fanta" seed 12: planned upright at the human palm, it arrived
-        10.8 deg off, was lowered to 20 deg and toppled off the palm when let go). The turn
-        raises the object's lowest point. A turn whose path ``checks`` refuse is not made.
+        """Before letting a tall object held from above go, turn the hand about the object's
+        centre until the object stands as it will rest (within :data:`STAND_UP_TOL_DEG`), as
+        it is held now, not as it was planned: a can wrapped from above turns in the fingers
+        as it is carried and lowered ("I want Fanta" seed 12: planned upright at the human
+        palm, it arrived 10.8 deg off, was lowered to 20 deg and toppled off the palm when let
+        go). The turn raises the object's lowest point. A turn whose path ``checks`` refuse is
+        not made.
 
         Args:
             q: the configuration the arm was last commanded to (where it stands).
@@ -175,9 +176,12 @@ class MotionBehaviour(Behaviour):
         from skillgraph.sim.expert import _rest_axis
 
         w = self.world
-        if not _topples(w, obj):
-            return None
         ee = w.profile.arms[arm].ee_frame
+        # held from above (the palm facing down): a can side-grasped about its middle tips in
+        # the fingers about their grip line, which turning the hand does not undo ("Give me
+        # the Fanta and then a tissue" seed 0: turned, it went from 12 to 16 deg)
+        if not _topples(w, obj) or w.model.frame_pose(q, ee)[2, 2] > -math.cos(math.radians(45)):
+            return None
         moved = None
         for _ in range(tries):
             pose = w.scene.pose(obj)

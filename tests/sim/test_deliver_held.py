@@ -263,30 +263,31 @@ def _tilt_deg(world, obj: str) -> float:
     return _angle_deg(world.scene.pose(obj).matrix()[:3, 2], UP)
 
 
-@pytest.mark.parametrize("tipped_deg", [20.0, -12.0])
-def test_a_tall_can_held_tipped_is_stood_up_before_it_is_let_go(world, tipped_deg):
-    # "I want Fanta" seed 12: a can wrapped from above turned in the fingers to 20 deg on the
-    # way to the human palm and toppled off it when let go. Here it is fixed to the hand, so
-    # it turns exactly with it: the turn must stand it up about its own centre.
+def _stand_up_held(world, palm_down: bool, tipped_deg: float):
+    """Fix the Fanta to the right hand (palm down round its top, or beside it), tipped
+    ``tipped_deg`` about the world x axis, run ``stand_up``; (what it returned, the can's centre
+    before)."""
     arm, sc, cl = "right", world.scene, world.client
     ee = world.profile.arms[arm].ee_frame
-    res = motion._arm_ik(world, arm).solve(
-        Target.axis_aligned([0.42, -0.22, 1.05], (0.0, 0.0, 1.0), (0.0, 0.0, -1.0)), _ik_seeds(world, arm)[-1])
+    normal = (0.0, 0.0, -1.0) if palm_down else (1.0, 0.0, 0.0)
+    res = motion._arm_ik(world, arm).solve(Target.axis_aligned([0.42, -0.22, 1.05], (0.0, 0.0, 1.0), normal),
+                                           _ik_seeds(world, arm)[-1])
     assert res.converged
     q_arm = {j: float(res.q[world.model.index(j)]) for j in world.profile.arms[arm].joints}
     world.robot.reset(q_arm)
     world.robot.command(q_arm)
     hand = world.model.frame_pose(res.q, ee)
-    t = math.radians(tipped_deg)  # the can's top in the palm, tipped about the world x axis
+    t = math.radians(tipped_deg)
     rot = np.array([[1.0, 0.0, 0.0], [0.0, math.cos(t), -math.sin(t)], [0.0, math.sin(t), math.cos(t)]])
-    centre = hand[:3, 3] + rot @ [0.0, 0.0, -0.035]
+    # the can's top in the palm, or its middle beside it
+    centre = hand[:3, 3] + (rot @ [0.0, 0.0, -0.035] if palm_down else [0.04, 0.0, 0.0])
     body, quat = sc.body("fanta"), list(matrix_to_quat(rot))
     cl.resetBasePositionAndOrientation(body, centre.tolist(), quat)
-    link = world.robot.link(ee)
-    state = cl.getLinkState(world.robot.id, link, computeForwardKinematics=True)
+    state = cl.getLinkState(world.robot.id, world.robot.link(ee), computeForwardKinematics=True)
     inv_p, inv_q = cl.invertTransform(state[4], state[5])
     pos, orn = cl.multiplyTransforms(inv_p, inv_q, centre.tolist(), quat)
-    fix = cl.createConstraint(world.robot.id, link, body, -1, cl.JOINT_FIXED, [0, 0, 0], pos, [0, 0, 0], orn)
+    fix = cl.createConstraint(world.robot.id, world.robot.link(ee), body, -1, cl.JOINT_FIXED,
+                              [0, 0, 0], pos, [0, 0, 0], orn)
     try:
         assert math.isclose(_tilt_deg(world, "fanta"), abs(tipped_deg), abs_tol=0.5)
         deliver = skills.get("deliver")
@@ -296,15 +297,30 @@ def test_a_tall_can_held_tipped_is_stood_up_before_it_is_let_go(world, tipped_de
             while True:
                 next(gen)
         except StopIteration as stop:
-            moved = stop.value
-        assert moved is not None
-        assert _tilt_deg(world, "fanta") <= motion.STAND_UP_TOL_DEG
-        # turned about its centre: turned about the hand, it would have swung 7-12 mm
-        assert np.linalg.norm(np.array(sc.pose("fanta").position) - centre) < 0.003
+            return stop.value, centre
     finally:
         cl.removeConstraint(fix)
         world.robot.reset({j: float(world.model.home_q()[world.model.index(j)])
                            for j in world.profile.arms[arm].joints})
+
+
+@pytest.mark.parametrize("tipped_deg", [20.0, -12.0])
+def test_a_tall_can_held_tipped_from_above_is_stood_up_before_it_is_let_go(world, tipped_deg):
+    # "I want Fanta" seed 12: a can wrapped from above turned in the fingers to 20 deg on the
+    # way to the human palm and toppled off it when let go. Here it is fixed to the hand, so
+    # it turns exactly with it: the turn must stand it up about its own centre.
+    moved, centre = _stand_up_held(world, True, tipped_deg)
+    assert moved is not None
+    assert _tilt_deg(world, "fanta") <= motion.STAND_UP_TOL_DEG
+    # turned about its centre: turned about the hand, it would have swung 7-12 mm
+    assert np.linalg.norm(np.array(world.scene.pose("fanta").position) - centre) < 0.003
+
+
+def test_a_can_held_beside_the_palm_is_not_turned(world):
+    # a side grasp's can tips about the fingers' grip line; turning the hand made it worse
+    moved, _ = _stand_up_held(world, False, 12.0)
+    assert moved is None
+    assert math.isclose(_tilt_deg(world, "fanta"), 12.0, abs_tol=0.5)
 
 
 def test_only_what_stands_taller_than_it_is_wide_is_stood_up(world):
