@@ -543,14 +543,21 @@ class ExpertPolicy:
             then = skills.get(params.then)
             good = [p for p in spots[:40] if self.can_grasp_at(
                 world, then, params.toward, params.obj, p, free=(params.arm,))]
-            spots = good + [p for p in spots if not any(p is g for g in good)]
+            groups = [good, [p for p in spots if not any(p is g for g in good)]]
+        else:
+            groups = [spots]
         holds = _holds(world, params.obj, ee)
         held = _in_hand(world, params.obj, ee)
-        for drop in self.place_drops_m:  # every spot low first: checked poses are budgeted
-            for p in spots:
-                for offset, axis_local, axis_world, below in holds:
-                    goal = np.r_[p, ws.table_height_m + below + drop]
-                    yield from _landing_pair(goal, offset, axis_local, axis_world, held)
+        # every spot low first (checked poses are budgeted), but a pass tries the spots its
+        # taker reaches at every drop before any it does not: put down out of the taker's
+        # reach, the pass fails there ("Hand me the squashed Coke" seed 7: the one such spot
+        # was refused 8 mm up, the opening's thumb on a box, and a spot on the far side taken)
+        for group in groups:
+            for drop in self.place_drops_m:
+                for p in group:
+                    for offset, axis_local, axis_world, below in holds:
+                        goal = np.r_[p, ws.table_height_m + below + drop]
+                        yield from _landing_pair(goal, offset, axis_local, axis_world, held)
 
     def drop_candidates(self, skill, params, world):
         """The held object upright over the open container, its bottom a little above the rim,

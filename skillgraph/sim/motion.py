@@ -988,21 +988,27 @@ class PlaceMotion(MotionBehaviour):
     else to the grasp's pre-shape), draw the hand back along the palm normal (else straight
     up) and take the arm home (out of the other arm's way)."""
 
-    retreat_m = 0.08
+    # how far the hand withdraws: 8 cm, else 5 (a placed squashed can's fingers then clear its
+    # top, and the way home is checked from there): on "Hand me the squashed Coke" seed 7 the
+    # one spot the taker reached had every 8 cm retreat end with a fingertip 0.7 mm in the
+    # human hand hovering beside it
+    retreats_m = (0.08, 0.05)
 
     def _retreats(self, key_ee: np.ndarray, top_m: float) -> list[np.ndarray]:
-        """Where the hand may withdraw to from ``key_ee``: back along the palm normal, then
-        (for a hand beside the object) straight up until it is ``retreat_m`` above the
-        object's top ``top_m``, the fingers sliding up its side and off it. A half-opened side
-        grasp's thumb still reaches round the can: drawn back, it went into the placed can at
-        every spot of a pass ("I want Sprite" seed 14)."""
-        back = key_ee.copy()
-        back[:3, 3] -= key_ee[:3, 2] * self.retreat_m
-        out = [back]
-        if key_ee[2, 2] > -0.7:  # the palm normal is not already pointing down
-            up = key_ee.copy()
-            up[2, 3] = max(up[2, 3], top_m) + self.retreat_m
-            out.append(up)
+        """Where the hand may withdraw to from ``key_ee``, for each of ``retreats_m``: back
+        along the palm normal, then (for a hand beside the object) straight up until it is that
+        far above the object's top ``top_m``, the fingers sliding up its side and off it. A
+        half-opened side grasp's thumb still reaches round the can: drawn back, it went into
+        the placed can at every spot of a pass ("I want Sprite" seed 14)."""
+        out = []
+        for dist in self.retreats_m:
+            back = key_ee.copy()
+            back[:3, 3] -= key_ee[:3, 2] * dist
+            out.append(back)
+            if key_ee[2, 2] > -0.7:  # the palm normal is not already pointing down
+                up = key_ee.copy()
+                up[2, 3] = max(up[2, 3], top_m) + dist
+                out.append(up)
         return out
 
     def run(self):

@@ -56,6 +56,26 @@ def test_a_placed_object_is_let_go_8_mm_up_else_2_cm_up(world):
     assert np.allclose(np.array(high) - np.array(low), [0.0, 0.0, 0.012], atol=1e-9)
 
 
+def test_a_pass_tries_every_drop_at_the_spots_its_taker_reaches_before_any_other_spot(world):
+    # "Hand me the squashed Coke" seed 7: the one spot the taker reached was refused 8 mm up,
+    # and the can went down 8 mm up on the far side, where the taker could not take it
+    from types import SimpleNamespace
+
+    class RightHalf(ExpertPolicy):  # the taker's reach, stood in by a rule the test can see
+        def can_grasp_at(self, world, skill, arm, obj, at, free=(), tries=24):
+            return at[1] < -0.05
+
+    params = SimpleNamespace(obj="coke", arm="left", region="middle", toward="right",
+                             then="lift_up", approach="top")
+    goals = np.array([_goal(t) for _, t in
+                      RightHalf().place_candidates(skills.get("place"), params, world)])
+    reached = goals[:, 1] < -0.05
+    first_other = int(np.argmin(reached))
+    assert 0 < first_other and not reached[first_other:].any()
+    heights = np.round(goals[:first_other, 2] - goals[:first_other, 2].min(), 4)
+    assert set(heights) == {0.0, 0.012}  # both drops, before any spot out of reach
+
+
 @pytest.mark.slow
 def test_the_tissue_whose_fingertip_met_the_table_is_passed_and_delivered():
     from skillgraph.bench import run_one_request
@@ -185,3 +205,14 @@ def test_a_put_down_does_not_sweep_the_fingers_through_what_stands_beside_the_sp
         assert np.linalg.norm(np.array(w.scene.pose("mug").position) - mug) < 0.005
     finally:
         w.close()
+
+
+@pytest.mark.slow  # 40 s
+def test_the_squashed_coke_is_passed_where_the_taker_reaches_it_and_delivered():
+    """Seed 7: the one spot the right arm reaches takes the can put down by the pre-shaped
+    hand and a 5 cm retreat (the 8 cm one ends a fingertip in the human hand)."""
+    from skillgraph.bench import run_one_request
+
+    r = run_one_request("Hand me the squashed Coke", 7)
+    assert r.ok, r.reason
+    assert r.plan == "lift_up -> place -> lift_up -> deliver"

@@ -93,16 +93,21 @@ def test_a_side_placed_hand_withdraws_back_then_straight_up_past_the_top():
     side = np.eye(4)  # palm normal (z) horizontal, toward the object
     side[:3, :3] = [[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]
     side[:3, 3] = [0.4, 0.1, 0.82]
-    back, up = motion.PlaceMotion._retreats(SimpleNamespace(retreat_m=0.08), side, top_m=0.88)
+    back, up, back5, up5 = motion.PlaceMotion._retreats(
+        SimpleNamespace(retreats_m=(0.08, 0.05)), side, top_m=0.88)
     np.testing.assert_allclose(back[:3, 3], [0.32, 0.1, 0.82])
     np.testing.assert_allclose(up[:3, 3], [0.4, 0.1, 0.96])  # 8 cm above the object's top
-    for pose in (back, up):
+    np.testing.assert_allclose(back5[:3, 3], [0.35, 0.1, 0.82])  # then the shorter ones
+    np.testing.assert_allclose(up5[:3, 3], [0.4, 0.1, 0.93])
+    for pose in (back, up, back5, up5):
         np.testing.assert_allclose(pose[:3, :3], side[:3, :3])
     above = np.eye(4)  # from above: back along the normal is already up
     above[:3, :3] = np.diag([1.0, -1.0, -1.0])
     above[:3, 3] = [0.4, 0.1, 0.9]
-    (only,) = motion.PlaceMotion._retreats(SimpleNamespace(retreat_m=0.08), above, top_m=0.88)
-    np.testing.assert_allclose(only[:3, 3], [0.4, 0.1, 0.98])
+    far, near = motion.PlaceMotion._retreats(SimpleNamespace(retreats_m=(0.08, 0.05)), above,
+                                             top_m=0.88)
+    np.testing.assert_allclose(far[:3, 3], [0.4, 0.1, 0.98])
+    np.testing.assert_allclose(near[:3, 3], [0.4, 0.1, 0.95])
 
 
 @pytest.mark.slow
