@@ -215,4 +215,5 @@ def test_the_squashed_coke_is_passed_where_the_taker_reaches_it_and_delivered():
 
     r = run_one_request("Hand me the squashed Coke", 7)
     assert r.ok, r.reason
-    assert r.plan == "lift_up -> place -> lift_up -> deliver"
+    # the report lists the right arm's refused lift_up first, then the pass
+    assert r.plan == "lift_up -> lift_up -> place -> lift_up -> deliver"
