@@ -458,7 +458,15 @@ class RuleBasedPlanner(Planner):
             recipient_y = self._recipient_y(recipient, obs)
             taker = None if recipient_y is None else ("right" if recipient_y <= 0 else "left")
             if taker is None or taker == arm:
-                return prev
+                if not self._delivery_refused(obj, arm, context):
+                    return prev
+                # no way to the recipient from how the hand holds it (forearm into the human
+                # fingers on every route, "Hand me the squashed Coke" seed 12): put it down and
+                # take it again, from where the hand comes to it next
+                trace.append(TraceStep(step="recover", detail=(
+                    f"the {arm} hand's delivery of the {obj} was refused as it holds it: it puts "
+                    f"the {obj} down in the middle and takes it again")))
+                taker = arm
             return self._pass(g, prev, obj, arm, taker, self._regrasp(obj, taker, context.state),
                               trace)
         desc, verdict, mask = self._percept(target, obs, trace, clock, seen)
@@ -542,6 +550,14 @@ class RuleBasedPlanner(Planner):
         return self._pass(g, node, obj, arm, taker, best.skill, trace)
 
     @staticmethod
+    def _delivery_refused(obj: str, arm: str, context: PlanningContext) -> bool:
+        """Whether a delivery of ``obj`` by ``arm`` was refused before moving since the object
+        last moved (the executor forgets the failures of an object a node has moved)."""
+        return any(f.refused and f.invocation.skill == "deliver"
+                   and f.invocation.params.get("obj") == obj
+                   and f.invocation.params.get("arm") == arm for f in context.failed)
+
+    @staticmethod
     def _regrasp(obj: str, arm: str, state: State) -> str:
         """The grasp ``arm`` takes a held ``obj`` with once it is put down for a pass: the best
         skill for its known shape standing on the table with both approaches clear (what the
@@ -561,15 +577,17 @@ class RuleBasedPlanner(Planner):
     def _pass(self, g: SkillGraph, prev: str | None, obj: str, arm: str, taker: str, grasp: str,
               trace: list[TraceStep]) -> str:
         """The arm that reaches the object is not the one that reaches the recipient: put the
-        object down in the middle, where both arms reach, and take it with the other hand."""
+        object down in the middle, where both arms reach, and take it with the other hand (with
+        the same hand, ``taker == arm``: a regrasp)."""
         if "place" not in skills.names():
             trace.append(TraceStep(step="note", detail=(
-                f"the {arm} arm holds the {obj} but the recipient is on the {taker} side, and no "
-                "registered 'place' skill can pass it over")))
+                f"the {arm} arm holds the {obj} but no registered 'place' skill can put it down "
+                f"for the {taker} hand to take")))
             return prev
-        trace.append(TraceStep(step="pass", detail=(
-            f"the recipient is on the {taker} side: the {arm} hand puts the {obj} down in the "
-            f"middle, the {taker} hand takes it"), data={"from": arm, "to": taker}))
+        if taker != arm:
+            trace.append(TraceStep(step="pass", detail=(
+                f"the recipient is on the {taker} side: the {arm} hand puts the {obj} down in "
+                f"the middle, the {taker} hand takes it"), data={"from": arm, "to": taker}))
         approach = getattr(skills.get(grasp), "approach", "side")  # what the second grasp needs
         put = g.add("place", {"obj": obj, "arm": arm, "region": "middle", "toward": taker,
                               "approach": approach, "then": grasp}, after=[prev] if prev else [])

@@ -34,6 +34,7 @@ class Failure(BaseModel):
     node: str
     invocation: Invocation
     reason: str
+    refused: bool = False  # refused before anything moved (infeasible), not tried and failed
 
 
 class PlanningContext(BaseModel):

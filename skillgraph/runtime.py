@@ -105,7 +105,8 @@ class Executor:
                 continue
             # every way the node had, each with why it failed: a re-plan that only heard of the
             # first one chose a refused alternative again (tissue seed 14)
-            failures.extend(Failure(node=node_id, invocation=inv, reason=why) for inv, why in tried)
+            failures.extend(Failure(node=node_id, invocation=inv, reason=why, refused=refused)
+                            for inv, why, refused in tried)
             if planner is None or report.replans >= self.config.max_replans:
                 why = "no planner to recover with" if planner is None else (
                     f"gave up after {report.replans} re-plans")
@@ -139,9 +140,10 @@ class Executor:
         return report
 
     def _run_node(self, node_id: str, node, world: World
-                  ) -> tuple[NodeReport, Invocation | None, list[tuple[Invocation, str]]]:
+                  ) -> tuple[NodeReport, Invocation | None, list[tuple[Invocation, str, bool]]]:
         """Run a node's invocation, then its alternatives; return the report, what succeeded and
-        what failed before it (each with its last reason)."""
+        what failed before it (each with its last reason and whether it was refused before
+        moving)."""
         t0 = time.perf_counter()
         ran, tried = None, []
         nrep = NodeReport(id=node_id, invocation=str(Invocation(skill=node.skill, params=node.params)),
@@ -153,7 +155,7 @@ class Executor:
                 nrep.status, nrep.reason, ran = "success", "", inv
                 break
             nrep.reason = nrep.attempts[-1].reason
-            tried.append((inv, nrep.reason))
+            tried.append((inv, nrep.reason, nrep.attempts[-1].status == "refused"))
         nrep.seconds = time.perf_counter() - t0
         return nrep, ran, tried
 

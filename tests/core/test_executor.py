@@ -115,6 +115,23 @@ def test_the_re_plan_hears_of_every_way_the_node_failed(fanta_graph, fanta_state
     assert all("failed (scripted)" in f.reason for f in failed)
 
 
+def test_the_re_plan_hears_which_ways_were_refused_before_moving(fanta_graph, fanta_state):
+    """The side grasp fails once and knocks the can over, and is then refused (the can is no
+    longer upright); lift up is tried and fails. The planner hears the side grasp as refused
+    and lift up as tried and failed (a delivery refused from a hold is re-planned as a regrasp,
+    one that failed on the way is not)."""
+    def knock_over(world, skill):
+        world.facts = world.facts.apply([], [sg.Upright("fanta")])
+
+    world = sg.SymbolicWorld(fanta_state, failures={"side_grasp": 1, "lift_up": 5},
+                             on_fail=knock_over)
+    planner = _Replanner()
+    sg.Executor(sg.ExecutorConfig(max_replans=1)).run(fanta_graph, world, planner=planner)
+    failed = planner.contexts[0].failed
+    assert [(str(f.invocation), f.refused) for f in failed] == [
+        ("side_grasp(obj=fanta)", True), ("lift_up(obj=fanta)", False)]
+
+
 def test_a_failure_is_forgotten_once_a_later_node_has_moved_the_object(fanta_state):
     """The side grasp fails; after the re-plan, lift up takes the can and the delivery fails:
     the second re-plan hears of the delivery alone. What failed with the can where it stood

@@ -272,3 +272,36 @@ def test_re_planning_with_the_object_in_the_hand_that_cannot_deliver_passes_it_o
     chain = [(n.skill, n.params.get("arm")) for n in plan.graph.nodes()]
     assert chain == [("place", "left"), (grasp, "right"), ("deliver", "right")]
     assert plan.graph.nodes()[0].params["then"] == grasp
+
+
+@pytest.mark.parametrize("refused", [True, False])
+def test_a_delivery_refused_as_the_hand_holds_it_is_re_planned_as_a_regrasp(refused):
+    """"Hand me the squashed Coke" seed 12: every route to the human palm from the right hand's
+    hold was refused. The plan from there puts the can down in the middle and the same hand
+    takes it again; a delivery that was tried and failed (not refused) is planned again as it
+    is."""
+    from skillgraph import HandEmpty, Holding, ShapeIs, State
+    from skillgraph.graph import Invocation
+    from skillgraph.planning import Failure
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.world import SimWorld
+
+    world = SimWorld(load_robot("humanoid"), "bar", 0)  # the human hand on the right
+    try:
+        obs = world.observe()
+        state = State({Holding("right", "fanta"), HandEmpty("left"), ShapeIs("fanta", "crushed")})
+        deliver = Invocation(skill="deliver", params={"obj": "fanta", "arm": "right", "to": "hand"})
+        failed = [Failure(node="n1", invocation=deliver, reason="deliver ... is infeasible",
+                          refused=refused)]
+        plan = RuleBasedPlanner().plan("I want Fanta", obs,
+                                       PlanningContext(state=state, failed=failed))
+    finally:
+        world.close()
+    chain = [(n.skill, n.params.get("arm")) for n in plan.graph.nodes()]
+    if refused:
+        assert chain == [("place", "right"), ("lift_up", "right"), ("deliver", "right")]
+        place = plan.graph.nodes()[0]
+        assert place.params["toward"] == "right" and place.params["then"] == "lift_up"
+        assert any(t.step == "recover" and "takes it again" in t.detail for t in plan.trace)
+    else:
+        assert chain == [("deliver", "right")]

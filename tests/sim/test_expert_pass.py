@@ -217,3 +217,15 @@ def test_the_squashed_coke_is_passed_where_the_taker_reaches_it_and_delivered():
     assert r.ok, r.reason
     # the report lists the right arm's refused lift_up first, then the pass
     assert r.plan == "lift_up -> lift_up -> place -> lift_up -> deliver"
+
+
+@pytest.mark.slow  # 4-5 min: the refused delivery searches every route first
+def test_the_squashed_coke_whose_delivery_is_refused_in_the_hand_is_taken_again_and_delivered():
+    """Seed 12: from the right hand's hold every route to the human palm put the forearm into
+    the human fingers. The re-plan puts the can down in the middle and the same hand takes it
+    again, from where it delivers."""
+    from skillgraph.bench import run_one_request
+
+    r = run_one_request("Hand me the squashed Coke", 12)
+    assert r.ok, r.reason
+    assert r.plan == "lift_up -> deliver -> place -> lift_up -> deliver"
