@@ -551,11 +551,20 @@ class RuleBasedPlanner(Planner):
 
     @staticmethod
     def _delivery_refused(obj: str, arm: str, context: PlanningContext) -> bool:
-        """Whether a delivery of ``obj`` by ``arm`` was refused before moving since the object
-        last moved (the executor forgets the failures of an object a node has moved)."""
-        return any(f.refused and f.invocation.skill == "deliver"
-                   and f.invocation.params.get("obj") == obj
-                   and f.invocation.params.get("arm") == arm for f in context.failed)
+        """Whether a delivery of ``obj`` by ``arm`` (a skill whose declared effects give
+        ``Delivered``, as the goal's regression finds it) was refused before moving since the
+        object last moved (the executor forgets the failures of an object a node has moved)."""
+        def delivers(f) -> bool:
+            skill = skills.get(f.invocation.skill)
+            try:
+                add = skill.effects(skill.params(f.invocation.params)).add
+            except SkillGraphError:
+                return False
+            return any(isinstance(p, Delivered) and p.obj == obj for p in add)
+
+        return any(f.refused and f.invocation.params.get("obj") == obj
+                   and f.invocation.params.get("arm") == arm and delivers(f)
+                   for f in context.failed)
 
     @staticmethod
     def _regrasp(obj: str, arm: str, state: State) -> str:
