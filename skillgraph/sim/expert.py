@@ -93,6 +93,15 @@ class ExpertPolicy:
     # over (``Landing``). Coke seed 15: the squashed can, held 4-5 cm toward the wrist, was let
     # go 7 cm from the human palm's centre and fell to the table.
     landing_tolerance_m = 0.025
+    # a pass to a pinching taker first tries, at its first few spots, the giving hand turned
+    # so that the object lands square to the taker (``_squared_for_taker``): this many spots,
+    # turns per spot, and at most this far (deg) from the turn the IK leaves
+    squared_pass_spots = 6
+    squared_pass_turns = 2
+    squared_turn_deg = 35.0
+    # ... let go a little higher before any spot is taken unsquared: levelling a tissue the
+    # pinch had tilted 13 deg put the index 1.3 mm into the table 8 mm up (seed 3)
+    squared_drops_m = (0.008, 0.014, 0.02)
     max_checked = 40  # of those, checked by the motion (cheap checks first; path searches are budgeted)
 
     def __init__(self) -> None:
@@ -100,6 +109,7 @@ class ExpertPolicy:
         self._centred = False  # a top power grasp's second search: the object centred
         self._offset_used = False  # the last search's candidates were held toward the thumb
         self._thumb_sides: dict[tuple[str, str | None], float] = {}
+        self._taker_cache: dict[int, dict] = {}  # a pass's taker yaws, per world and spot
 
     def ik(self, world, arm: str, frame: str | None = None) -> ArmIK:
         key = (arm, frame or "")
@@ -552,12 +562,90 @@ class ExpertPolicy:
         # taker reaches at every drop before any it does not: put down out of the taker's
         # reach, the pass fails there ("Hand me the squashed Coke" seed 7: the one such spot
         # was refused 8 mm up, the opening's thumb on a box, and a spot on the far side taken)
-        for group in groups:
+        squared = params.toward and params.then and _pinches_across_sides(then)
+        for n, group in enumerate(groups):
             for drop in self.place_drops_m:
-                for p in group:
-                    for offset, axis_local, axis_world, below in holds:
+                for k, p in enumerate(group):
+                    for h, (offset, axis_local, axis_world, below) in enumerate(holds):
                         goal = np.r_[p, ws.table_height_m + below + drop]
+                        if (squared and n == 0 and h == 0 and k < self.squared_pass_spots
+                                and drop == self.place_drops_m[0]):
+                            for lift in self.squared_drops_m:
+                                yield from self._squared_for_taker(
+                                    world, then, params, goal + [0.0, 0.0, lift - drop],
+                                    holds[0], ee)
                         yield from _landing_pair(goal, offset, axis_local, axis_world, held)
+
+    def _squared_for_taker(self, world, then, params, goal: np.ndarray, hold, ee: np.ndarray):
+        """Full-pose put-downs of a pass whose taker pinches across the object's sides: the
+        giving hand turned about the vertical through the object so that a side lands square
+        to a yaw the taker's palm-down hand reaches at the spot.
+
+        Left to the IK, the two arms' hands at a spot in the middle turn mirror-wise (about
+        -40 and +40 deg at x 0.55 m), so a square object let go square in the giver's pinch
+        lands 20-30 deg off every yaw the taker reaches: its pinch then closed 30 deg off the
+        sides and the tissue fell out on the way to the human hand ("Give me a tissue" seeds
+        3 and 13). Each arm reaches a window of about 30 deg of palm-down yaws there.
+        """
+        offset, axis_local, axis_world, _ = hold
+        taker = self._taker_yaws(world, then, params, goal[:2])
+        if not taker:
+            return
+        # the giver's own turn, as the IK leaves it: the candidates nearest it first
+        base = _rotation_between(ee[:3, :3] @ axis_local, axis_world) @ ee[:3, :3]
+        free = self.ik(world, params.arm).solve(
+            Target.axis_aligned(goal + offset, axis_local, axis_world), world.q_full())
+        x_free = world.model.frame_pose(free.q, world.profile.arms[params.arm].ee_frame)[:3, 0]
+        turn_free = _yaw_of(x_free) - _yaw_of(base[:, 0]) if free.converged else 0.0
+        # the object's sides as the hold levels it, and each turn that lands one on a taker yaw
+        pose = world.scene.pose(params.obj)
+        level = _rotation_between(ee[:3, :3] @ axis_local, axis_world)
+        rot = level @ quat_to_matrix(pose.orientation)
+        side = next(_yaw_of(rot[:, i]) for i in range(3) if abs(rot[2, i]) < 0.7)
+        turns = []
+        for yaw in taker:
+            for k in range(4):
+                t = math.remainder(yaw - side + k * math.pi / 2, 2 * math.pi)
+                if abs(math.remainder(t - turn_free, 2 * math.pi)) <= math.radians(self.squared_turn_deg):
+                    turns.append(t)
+        turns.sort(key=lambda t: abs(math.remainder(t - turn_free, 2 * math.pi)))
+        for t in turns[:self.squared_pass_turns]:
+            z = _rotation_z(t)
+            yield None, Target.pose(_pose(z @ base, goal + z @ offset))
+
+    def _taker_yaws(self, world, then, params, at: np.ndarray) -> list[float]:
+        """The palm-down yaws (rad, the pinch line's) at which the taker's pinch frame reaches
+        ``at`` with the giver at home: the IK's own turn, then 7.5 deg steps either side of it
+        while they converge, the middle of that window first."""
+        key = (params.toward, round(float(at[0]), 3), round(float(at[1]), 3))
+        cache = self._taker_cache.setdefault(id(world), {})
+        if key in cache:
+            return cache[key]
+        spec = world.profile.arms[params.toward].grasp(then.name, "top")
+        ik = self.ik(world, params.toward, spec.frame)
+        seed = world.q_full()
+        for j in world.profile.arms[params.arm].joints:
+            seed[world.model.index(j)] = world.profile.home.get(j, 0.0)
+        bottom = world.profile.workspace.table_height_m
+        point = np.r_[at, bottom + self.pinch_heights_m[0]]
+        down = np.array([0.0, 0.0, -1.0])
+        free = ik.solve(Target.axis_aligned(point, [0.0, 0.0, 1.0], down), seed)
+        out: list[float] = []
+        if free.converged:
+            centre = _yaw_of(world.model.frame_pose(free.q, spec.frame)[:3, 0])
+            out = [centre]
+            for sign in (1.0, -1.0):
+                for step in range(1, 5):
+                    yaw = centre + sign * math.radians(7.5 * step)
+                    x = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+                    rot = np.column_stack([x, np.cross(down, x), down])
+                    if not ik.solve(Target.pose(_pose(rot, point)), free.q).converged:
+                        break
+                    out.append(yaw)
+            mid = (max(out) + min(out)) / 2  # (a window of under 60 deg never wraps)
+            out.sort(key=lambda y: abs(y - mid))
+        cache[key] = out
+        return out
 
     def drop_candidates(self, skill, params, world):
         """The held object upright over the open container, its bottom a little above the rim,
@@ -808,6 +896,16 @@ def _has_gripper(world, arm: str) -> bool:
     """Whether ``arm`` carries a parallel-jaw gripper (else a dexterous hand, the humanoid's):
     the grasp heights from above differ, the grasp frames' axes do not."""
     return world.profile.hand_of(arm).is_gripper
+
+
+def _pinches_across_sides(skill) -> bool:
+    """Whether ``skill`` grasps from above across two opposite sides of the object (its
+    grasp's yaw is set by the object's, ``_top_rotations(pinch=True)``)."""
+    return getattr(skill, "approach", "side") != "side" and skill.posture == "top_pinch"
+
+
+def _yaw_of(v: np.ndarray) -> float:
+    return math.atan2(float(v[1]), float(v[0]))
 
 
 def _rotation_x(a: float) -> np.ndarray:

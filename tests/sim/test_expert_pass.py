@@ -76,6 +76,83 @@ def test_a_pass_tries_every_drop_at_the_spots_its_taker_reaches_before_any_other
     assert set(heights) == {0.0, 0.012}  # both drops, before any spot out of reach
 
 
+def _hold_tissue_over_table(world, arm="left", yaw_in_hand_deg=10.0):
+    """Put ``arm``'s hand palm down over the table and the tissue in its pinch, turned
+    ``yaw_in_hand_deg`` about the vertical from square (as a pinch 10 deg off holds it)."""
+    import math
+
+    from skillgraph.kinematics.ik import Target
+    from skillgraph.sim.pose import matrix_to_quat
+
+    frame = world.profile.arms[arm].grasp("top_pinch", "top").frame
+    down = np.array([0.0, 0.0, -1.0])
+    x = np.array([math.cos(-0.8), math.sin(-0.8), 0.0])
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([x, np.cross(down, x), down])
+    pose[:3, 3] = [0.42, 0.18, world.profile.workspace.table_height_m + 0.15]
+    res = ExpertPolicy().ik(world, arm, frame).solve(Target.pose(pose), world.q_full())
+    assert res.converged
+    world.robot.reset(world.model.q_to_dict(res.q, world.profile.arms[arm].joints))
+    a = math.radians(yaw_in_hand_deg)
+    turn = np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0, 0, 1]])
+    world.client.resetBasePositionAndOrientation(
+        world.scene.body("tissue"), tuple(pose[:3, 3]), tuple(matrix_to_quat(turn @ pose[:3, :3])))
+
+
+def test_a_pass_to_a_pinching_taker_lands_the_object_square_to_a_yaw_the_taker_reaches():
+    """Left to the IK, the giver's and the taker's hands in the middle turn mirror-wise, and a
+    tissue let go as held lay 30 deg off every pinch the taker reached ("Give me a tissue"
+    seed 3: that pinch dropped it on the way to the human hand). The pass's first put-downs
+    turn the giving hand so that a side lands on a yaw the taker's palm-down hand reaches."""
+    import itertools
+    import math
+    from types import SimpleNamespace
+
+    from skillgraph.kinematics.ik import Target
+    from skillgraph.sim.pose import quat_to_matrix
+
+    w = SimWorld(load_robot("humanoid"), "bar", 0)
+    try:
+        _hold_tissue_over_table(w)
+        expert = ExpertPolicy()
+        ee = w.model.frame_pose(w.q_full(), w.profile.arms["left"].ee_frame)
+        pose = w.scene.pose("tissue")
+        obj = np.eye(4)
+        obj[:3, :3], obj[:3, 3] = quat_to_matrix(pose.orientation), pose.position
+        in_hand = np.linalg.inv(ee) @ obj  # the tissue as the hand holds it
+        params = SimpleNamespace(obj="tissue", arm="left", region="middle", toward="right",
+                                 then="top_pinch", approach="top")
+        cands = [t for _, t in itertools.islice(
+            expert.place_candidates(skills.get("place"), params, w), 12)]
+        squared = [t for t in cands if isinstance(t, Target) and t.rotation is not None]
+        assert squared and isinstance(cands[0], Target) and cands[0].rotation is not None
+        down = np.array([0.0, 0.0, -1.0])
+        for t in squared:
+            hand = np.eye(4)
+            hand[:3, :3], hand[:3, 3] = t.rotation, t.position
+            landed = hand @ in_hand
+            assert abs(landed[2, 2]) > 0.9999  # levelled: flat on the table
+            taker = expert._taker_yaws(w, skills.get("top_pinch"), params, landed[:2, 3])
+            side = math.atan2(landed[1, 0], landed[0, 0])
+            off = min(abs(math.remainder(side - y, math.pi / 2)) for y in taker)
+            assert math.degrees(off) < 1e-6
+            # and the taker's square pinch is reachable there
+            yaw = min(taker, key=lambda y: abs(math.remainder(side - y, math.pi / 2)))
+            x = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+            target = np.eye(4)
+            target[:3, :3] = np.column_stack([x, np.cross(down, x), down])
+            target[:3, 3] = np.r_[landed[:2, 3], w.profile.workspace.table_height_m + 0.006]
+            frame = w.profile.arms["right"].grasp("top_pinch", "top").frame
+            assert expert.ik(w, "right", frame).solve(Target.pose(target), w.q_full()).converged
+        # a taker that grasps with its yaw free (lift_up) gets no such turn
+        params.then = "lift_up"
+        cands = [t for _, t in itertools.islice(
+            expert.place_candidates(skills.get("place"), params, w), 12)]
+        assert not any(isinstance(t, Target) and t.rotation is not None for t in cands)
+    finally:
+        w.close()
+
+
 @pytest.mark.slow
 def test_the_tissue_whose_fingertip_met_the_table_is_passed_and_delivered():
     from skillgraph.bench import run_one_request
