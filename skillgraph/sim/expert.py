@@ -520,7 +520,9 @@ class ExpertPolicy:
         """Free spots for the held object, nearest the preferred one first: the middle of the
         table (a hand-to-hand pass) or near where it is held. A spot is free when an object
         standing there would have the requested approach clear (the skill's promised effect,
-        with the world's own thresholds), a 3 cm grid over the workspace."""
+        with the world's own thresholds), a 3 cm grid over the workspace. A pass to an arm
+        that pinches across the object's sides first lands it square to that arm
+        (``_squared_for_taker``)."""
         from skillgraph.sim.predicates import approaches_at, table_neighbours
 
         ws = world.profile.workspace

@@ -114,7 +114,12 @@ def test_a_pass_to_a_pinching_taker_lands_the_object_square_to_a_yaw_the_taker_r
     w = SimWorld(load_robot("humanoid"), "bar", 0)
     try:
         _hold_tissue_over_table(w)
-        expert = ExpertPolicy()
+
+        class Reached(ExpertPolicy):  # the taker's reach filter, stood in (not under test)
+            def can_grasp_at(self, world, skill, arm, obj, at, free=(), tries=24):
+                return True
+
+        expert = Reached()
         ee = w.model.frame_pose(w.q_full(), w.profile.arms["left"].ee_frame)
         pose = w.scene.pose("tissue")
         obj = np.eye(4)
@@ -306,3 +311,15 @@ def test_the_squashed_coke_whose_delivery_is_refused_in_the_hand_is_taken_again_
     r = run_one_request("Hand me the squashed Coke", 12)
     assert r.ok, r.reason
     assert r.plan == "lift_up -> deliver -> place -> lift_up -> deliver"
+
+
+@pytest.mark.slow  # 75 s: a pass and a delivery
+def test_the_tissue_passed_square_to_the_taker_is_delivered():
+    """"Give me a tissue" seed 3: the right arm does not reach the tissue on the left; the left
+    arm puts it down in the middle, turned so that the right arm's pinch closes square on it
+    (let go as held, it lay 30 deg off, and the pinch dropped it on the way)."""
+    from skillgraph.bench import run_one_request
+
+    r = run_one_request("Give me a tissue", 3)
+    assert r.ok, r.reason
+    assert r.plan.count("top_pinch") == 2 and "place" in r.plan
