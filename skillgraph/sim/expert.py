@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import weakref
 from collections.abc import Iterator
 from types import SimpleNamespace
 from typing import NamedTuple
@@ -109,7 +110,9 @@ class ExpertPolicy:
         self._centred = False  # a top power grasp's second search: the object centred
         self._offset_used = False  # the last search's candidates were held toward the thumb
         self._thumb_sides: dict[tuple[str, str | None], float] = {}
-        self._taker_cache: dict[int, dict] = {}  # a pass's taker yaws, per world and spot
+        # a pass's taker yaws, per world and spot; weak, so a closed world's entry goes with it
+        # (keyed by id(), a new world at a freed address would have read another scene's)
+        self._taker_cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
     def ik(self, world, arm: str, frame: str | None = None) -> ArmIK:
         key = (arm, frame or "")
@@ -593,16 +596,16 @@ class ExpertPolicy:
         taker = self._taker_yaws(world, then, params, goal[:2])
         if not taker:
             return
+        # the hand turned about the object so that it stands as it will rest (the hold)
+        level = _rotation_between(ee[:3, :3] @ axis_local, axis_world)
+        base = level @ ee[:3, :3]
         # the giver's own turn, as the IK leaves it: the candidates nearest it first
-        base = _rotation_between(ee[:3, :3] @ axis_local, axis_world) @ ee[:3, :3]
         free = self.ik(world, params.arm).solve(
             Target.axis_aligned(goal + offset, axis_local, axis_world), world.q_full())
         x_free = world.model.frame_pose(free.q, world.profile.arms[params.arm].ee_frame)[:3, 0]
         turn_free = _yaw_of(x_free) - _yaw_of(base[:, 0]) if free.converged else 0.0
         # the object's sides as the hold levels it, and each turn that lands one on a taker yaw
-        pose = world.scene.pose(params.obj)
-        level = _rotation_between(ee[:3, :3] @ axis_local, axis_world)
-        rot = level @ quat_to_matrix(pose.orientation)
+        rot = level @ quat_to_matrix(world.scene.pose(params.obj).orientation)
         side = next(_yaw_of(rot[:, i]) for i in range(3) if abs(rot[2, i]) < 0.7)
         turns = []
         for yaw in taker:
@@ -620,7 +623,7 @@ class ExpertPolicy:
         ``at`` with the giver at home: the IK's own turn, then 7.5 deg steps either side of it
         while they converge, the middle of that window first."""
         key = (params.toward, round(float(at[0]), 3), round(float(at[1]), 3))
-        cache = self._taker_cache.setdefault(id(world), {})
+        cache = self._taker_cache.setdefault(world, {})
         if key in cache:
             return cache[key]
         spec = world.profile.arms[params.toward].grasp(then.name, "top")
