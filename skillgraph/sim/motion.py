@@ -797,6 +797,18 @@ class GraspMotion(MotionBehaviour):
                     break
                 via.append(as_travel(q))
             route, problems = _route(w, arm, start, as_travel(q_open), checks, via_goal=via)
+            if problems and len(via) < len(self.clearances_m):
+                # the hand could not be carried straight up from the pre-grasp pose as it is
+                # turned (side_grasp/spray seed 1006: a bottle 0.54 m out, the shoulder's yaw at
+                # its limit), so the roadmap had no way down onto it from above: those heights
+                # with the hand's turn about the vertical free, solved again clear of the scene
+                # where they collide; only now, so a route found without them stays the one taken
+                more = _raised_configs(w, arm, q_pre, self.clearances_m[len(via):], checks)
+                if more:
+                    again, still = _route(w, arm, start, as_travel(q_open), checks,
+                                          via_goal=via + [as_travel(q) for q in more])
+                    if not still:
+                        route, problems = again, []
             if problems:
                 return problems
             plan.update(route=route, open=q_open, pre=q_pre, key=q_key, lift=q_lift)
