@@ -174,7 +174,8 @@ class ExpertPolicy:
             if at is None:  # a pass's spot check (``can_grasp_at``) is not the grasp's search
                 self._offset_used = self._offset_used or bool(side)
             free = self._ik_yaw_rotations(skill, params, world, centre, [top_z + dz for dz in heights])
-            for rot in itertools.chain(free, self._top_rotations(world, params.arm, centre, pose, pinch=False)):
+            stepped = self._top_rotations(world, params.arm, centre, pose, pinch=False, tall=tall)
+            for rot in itertools.chain(free, stepped):
                 for dz in heights:
                     yield None, _pose(rot, np.r_[centre[:2], top_z + dz] + rot[:, 0] * ahead
                                       - rot[:, 1] * side)
@@ -287,8 +288,9 @@ class ExpertPolicy:
             yield np.column_stack([x, np.cross(z, x), z])
 
     @staticmethod
-    def _top_rotations(world, arm: str, centre: np.ndarray, pose, pinch: bool):
-        """Palm-down hand rotations, tilted up to 20 deg about the fingers' axis.
+    def _top_rotations(world, arm: str, centre: np.ndarray, pose, pinch: bool, tall: bool = False):
+        """Palm-down hand rotations, tilted up to 20 deg about the fingers' axis (30 deg for a
+        power grasp round a tall object's top).
 
         A 6-DoF arm can only point a palm-down hand within a window of yaws, so: for a pinch,
         the fingers' axis runs along either horizontal side of the object, either way round; for
@@ -313,7 +315,14 @@ class ExpertPolicy:
         else:
             yaws = [comfy + math.radians(15 * k) for k in sorted(range(-12, 12), key=abs)]
         z = np.array([0.0, 0.0, -1.0])
-        rolls = [_rotation_x(math.radians(t)) for t in (0.0, 10.0, -10.0, 20.0, -20.0)]
+        tilts = [0.0, 10.0, -10.0, 20.0, -20.0]
+        if tall and not pinch:
+            # round a tall can's top the opened thumb reaches 5-8 cm down its side, into a 7 cm
+            # wall in front of it at every yaw the arm reaches far out; tilted 30 deg it clears
+            # it (lift_up/fanta side-blocked, bench seeds 1006, 1008, 1018 and 1019, refused
+            # at 20 deg, all lifted and held)
+            tilts += [30.0, -30.0]
+        rolls = [_rotation_x(math.radians(t)) for t in tilts]
         for yaw in yaws:
             x = np.array([math.cos(yaw), math.sin(yaw), 0.0])
             rot = np.column_stack([x, np.cross(z, x), z])
