@@ -174,7 +174,9 @@ class ExpertPolicy:
             if at is None:  # a pass's spot check (``can_grasp_at``) is not the grasp's search
                 self._offset_used = self._offset_used or bool(side)
             free = self._ik_yaw_rotations(skill, params, world, centre, [top_z + dz for dz in heights])
-            stepped = self._top_rotations(world, params.arm, centre, pose, pinch=False, tall=tall)
+            # (a dexterous hand's opened thumb: the grippers' jaws need no more tilt, 100/100)
+            stepped = self._top_rotations(world, params.arm, centre, pose, pinch=False,
+                                          tall=tall and not _has_gripper(world, params.arm))
             for rot in itertools.chain(free, stepped):
                 for dz in heights:
                     yield None, _pose(rot, np.r_[centre[:2], top_z + dz] + rot[:, 0] * ahead
