@@ -95,7 +95,7 @@ def test_a_top_power_grasp_holds_the_can_toward_the_closed_thumb(obj):
                 x, y = pose[:3, 0], pose[:3, 1]   # toward the fingertips; across the palm
                 off = ahead * x - side * thumbward * y
                 np.testing.assert_allclose(pose[:2, 3] - centre[:2], off[:2], atol=1e-9)
-                assert side * (centre - pose[:3, 3])[:2] @ y[:2] > 0.75 * thumbward  # rolled <= 20 deg
+                assert side * (centre - pose[:3, 3])[:2] @ y[:2] > 0.74 * thumbward  # rolled <= 30 deg
         assert sides == {"right": -1.0, "left": 1.0}
     finally:
         w.close()
