@@ -947,14 +947,6 @@ class DeliverMotion(MotionBehaviour):
             q_above = _continue(w, arm, [_upright_target(key_ee[:3, 3] + [0, 0, 0.06], key_ee)], q_key)
             if q_above is None:
                 return ["pose above the hand unreachable"]
-            if checks.config(q_above):
-                # carried straight up, the wrist bent the closed thumb into the forearm
-                # (deliver/coke seed 1018: at all 40 handover poses, so every route ended in a
-                # collision): the pose above solved again clear of it, if the hand can be
-                # lowered from there onto the key pose
-                above = _raised_configs(w, arm, q_key, (0.06,), checks)
-                if above and not checks.config(above[0]) and not checks.path([above[0], q_key]):
-                    q_above = above[0]
             # the human fingers reach toward the robot, under the elbow of an arm coming
             # from the middle of the table: over them, from above
             via = lifts + _raised_configs(w, arm, q_above, (0.06, 0.12), checks=checks)

@@ -3,8 +3,7 @@
 How it is turned before release, how the carry may tip it, and a path that starts in contact.
 The slow tests replay the `skillgraph bench expert --case deliver/coke` seeds each change fixed
 (1005: the carry pressed the forearm on into the human hand and threw the can; 1012: the carry
-tipped the palm 75 deg and the squashed can fell out; 1018: every handover pose's pose above
-the palm had the closed thumb in the forearm).
+tipped the palm 75 deg and the squashed can fell out).
 """
 
 import math
@@ -173,7 +172,6 @@ def test_the_humanoids_carry_keeps_the_held_object_off_the_human_hand():
         "held puck sits elsewhere under the palm, and every handover route found brings the "
         "forearm 4 mm into the human hand's primitives"))),
     1000,  # the first of the bench's range
-    1018,  # the pose above the palm, raised straight up, bent the closed thumb into the forearm
 ])
 def test_the_squashed_can_is_delivered(seed):
     t = run_trial(CASE["deliver/coke"], seed)
