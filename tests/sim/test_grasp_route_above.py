@@ -27,7 +27,7 @@ def world():
 
 
 def _first_pre_grasp(world):
-    """The comfortable side grasp's key and pre-grasp (8 cm back) poses and configuration."""
+    """The first clear side grasp's pre-grasp pose (8 cm back), its configuration and the checks."""
     sc = world.scene
     corners = sc.box_corners("spray")
     centre = np.array(sc.pose("spray").position)
