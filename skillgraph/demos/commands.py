@@ -197,6 +197,11 @@ def eval_cmd(
         "proposal, turn it about the vertical through the predicted grasp point in 15 deg "
         "steps; none: the proposal or nothing.")
     ] = "yaw",
+    project: Annotated[str, typer.Option(
+        "--project", help="skill (default): a side grasp's proposal is levelled and set to "
+        "the skill's grasp height over the object as the camera measures it, before the "
+        "check; none: the network's output as it is (the paper's).")
+    ] = "skill",
     as_json: JsonOpt = False,
 ) -> None:
     """Acc_s, Acc_t and Acc = Acc_s x Acc_t of a learned skill on unseen seeded scenes."""
@@ -214,12 +219,12 @@ def eval_cmd(
                 f"{'skipped' if t.skipped else 'ok' if t.executed else 'failed'}"))
 
         res = evaluate(skill, robot, trials, objs, gmm, checkpoint, first_seed, planner,
-                       policy, progress=tick, search=search)
+                       policy, progress=tick, search=search, project=project)
     if as_json:
         _print_json(res.to_dict())
         return
     who = ("scripted expert" if res.checkpoint is None
-           else f"rasnet ({res.gmm}, search {search}) from {res.checkpoint}")
+           else f"rasnet ({res.gmm}, search {search}, project {project}) from {res.checkpoint}")
     t = Table(title=f"{skill} on {res.robot}, {who}, seeds {res.seeds[0]}..{res.seeds[-1]}")
     for col in ("object", "Acc_s", "Acc_t", "Acc", "skipped", "most common failure"):
         t.add_column(col)

@@ -195,7 +195,7 @@ def evaluate(skill: str, robot: str = "humanoid", trials: int = 20,
              checkpoint: str | Path | None = None, first_seed: int = EVAL_FIRST_SEED,
              planner: str = "rule_based", policy: str = "rasnet",
              progress: Callable[[TrialResult], None] | None = None,
-             search: str = "yaw") -> EvalResult:
+             search: str = "yaw", project: str = "skill") -> EvalResult:
     """Evaluate ``skill``'s checkpoint on ``trials`` unseen seeds per object.
 
     Args:
@@ -213,6 +213,9 @@ def evaluate(skill: str, robot: str = "humanoid", trials: int = 20,
         progress: called with each trial's result.
         search: the ``rasnet`` policy's search when the check refuses a proposal
             (:class:`~skillgraph.policy.sim_policy.RASNetSimPolicy`): ``yaw`` or ``none``.
+        project: the ``rasnet`` policy's projection of a side grasp's proposal onto the
+            skill's constraints before the check: ``skill`` or ``none`` (the paper's: the
+            network's output as it is).
 
     Raises:
         UnknownNameError: unknown skill, robot, planner, GMM mode or object.
@@ -243,7 +246,8 @@ def evaluate(skill: str, robot: str = "humanoid", trials: int = 20,
         path = Path(checkpoint) if checkpoint is not None else find_checkpoint(sk, profile.name)
         learned_policy = load_for(sk, path, profile.name)
         check_seeds(seeds, learned_policy.meta, path)
-        learned = RASNetSimPolicy({skill: learned_policy}, gmm_mode=gmm, search=search)
+        learned = RASNetSimPolicy({skill: learned_policy}, gmm_mode=gmm, search=search,
+                                  project=project)
         route = _Route(skill, learned, ExpertPolicy())
         mode = gmm or learned_policy.meta.model.gmm.mode
     plan_with = planners.get(planner)()

@@ -115,6 +115,8 @@ class RASNetSimPolicy:
             :class:`~skillgraph.policy.RASNetPolicy`), overriding the lookup.
         gmm_mode: GMM refinement (``snap``, ``none``, ``gate``, ``blend``); default: each
             checkpoint's own.
+        search: ``yaw`` (default) or ``none``: the search round a refused proposal.
+        project: ``skill`` (default) or ``none``: see :meth:`_projected_side`.
 
     """
 
@@ -144,15 +146,21 @@ class RASNetSimPolicy:
     POUR_TURN_STEPS_DEG = (0,) + tuple(s * d for d in range(20, 81, 20) for s in (-1, 1))
     HEIGHT_STEPS_POUR_M = (0.0, 0.02, 0.04, -0.02)
 
+    #: ``project`` values: ``skill`` (the default) puts a side grasp's proposal on the
+    #: skill's own constraints before the check; ``none`` checks the network's output as it is
+    PROJECTIONS = ("skill", "none")
+
     def __init__(self, checkpoints: dict | None = None, gmm_mode: str | None = None,
-                 search: str = "yaw"):
+                 search: str = "yaw", project: str = "skill"):
+        from skillgraph.errors import UnknownNameError
         from skillgraph.policy.policy import RASNetPolicy
 
         if search not in ("none", "yaw"):
-            from skillgraph.errors import UnknownNameError
-
             raise UnknownNameError("key-pose search", search, ("none", "yaw"))
+        if project not in self.PROJECTIONS:
+            raise UnknownNameError("key-pose projection", project, self.PROJECTIONS)
         self.search = search
+        self.project = project
         self._ik: dict = {}
 
         self.checkpoints: dict[str, Path] = {}
@@ -254,9 +262,15 @@ class RASNetSimPolicy:
         q_arm = np.array([values[j] for j in joints], dtype=np.float64)
         for j, v in zip(joints, q_arm, strict=True):
             q[world.model.index(j)] = v
+        approach = getattr(skill, "approach", None)
+        projected = None
+        if self.project == "skill" and skill.motion == "grasp" and approach == "side":
+            projected = self._projected_side(world, arm, q, params.obj, obs)
+            if projected is not None:
+                q, q_arm = projected[0], np.array([projected[0][world.model.index(j)]
+                                                   for j in joints])
         problems = check(arm, None, None, q)
         turned = (0.0, 0.0)
-        approach = getattr(skill, "approach", None)
         carry = skill.motion == "deliver"
         alternatives = None  # the search round a refused proposal, if the skill has one
         if problems and self.search == "yaw" and skill.motion == "pour":
@@ -278,7 +292,58 @@ class RASNetSimPolicy:
                                               "mahalanobis": pred.mahalanobis,
                                               "log_likelihood": pred.log_likelihood,
                                               "yaw_turned_deg": turned[0],
-                                              "raised_m": turned[1]})
+                                              "raised_m": turned[1],
+                                              "projected_dz_m": (None if projected is None
+                                                                 else projected[1])})
+
+    def _projected_side(self, world, arm: str, q: np.ndarray, obj: str, obs):
+        """Return ``(q, dz)``: a side-grasp proposal put on the side grasp's own constraints, or
+        None where it cannot be (the object's height not measured, or no IK solution).
+
+        Beyond the paper, whose network output is executed as it is. A joint-space regression
+        from 40 demonstrations places the hand about 1 cm from the object's axis, but errs in
+        height too (a humanoid checkpoint trained on 40 Fanta demonstrations: 1.3 cm low on
+        average on 20 unseen Fanta scenes, 2.7 cm at worst, so the palm meets the table), and
+        it has never seen an object taller than the demonstrated cans, which the demonstrator
+        grasps higher up (``side_grasp_height``). The skill itself fixes what the network does
+        not need to learn: the approach is level, the thumb's axis vertical, and the grasp
+        frame at ``side_grasp_height`` over the object as the camera measures it (its height
+        above the table plane from its grounded mask, ``skillgraph.perception.geometry.
+        describe``). So the proposal's grasp frame keeps its position across the table and its
+        approach's heading (what the network learned from the frame), is levelled and set to
+        that height, and is solved by IK from the proposal. ``dz`` is the height change (m).
+        """
+        from skillgraph.kinematics.ik import Target
+        from skillgraph.perception.geometry import describe
+        from skillgraph.policy.grounding import ground
+        from skillgraph.sim.expert import side_grasp_height
+
+        if obs.camera_model is None or obs.table_z is None:
+            return None
+        try:
+            _, mask = ground(obs.rgb, obj, observation=obs)
+        except GroundingError:
+            return None
+        if mask is None or not mask.any():
+            return None
+        height = describe(mask, obs.camera_model, obs.table_z).height_m
+        if not np.isfinite(height) or height <= 0:
+            return None
+        frame = world.profile.arms[arm].grasp("side_grasp", "side").frame
+        pose = world.model.frame_pose(q, frame)
+        approach = np.r_[pose[:2, 2], 0.0]
+        if np.linalg.norm(approach) < 0.3:   # pointing up or down: not a side grasp to level
+            return None
+        z = approach / np.linalg.norm(approach)
+        y = np.array([0.0, 0.0, 1.0 if pose[2, 1] >= 0 else -1.0])  # the thumb's side kept
+        target = np.eye(4)
+        target[:3, :3] = np.column_stack([np.cross(y, z), y, z])
+        target[:3, 3] = np.r_[pose[:2, 3], side_grasp_height(
+            world.profile, arm, obs.table_z, obs.table_z + height)]
+        res = self._arm_ik(world, arm, frame).solve(Target.pose(target), q)
+        if not res.converged:
+            return None
+        return res.q, float(target[2, 3] - pose[2, 3])
 
     def _arm_ik(self, world, arm: str, frame: str):
         from skillgraph.kinematics.ik import ArmIK

@@ -275,6 +275,82 @@ def test_a_refused_pour_is_turned_about_the_cup_with_the_bottle_upright():
         world.close()
 
 
+def _pinned(policy, q_arm):
+    """``policy`` made to propose ``q_arm`` whatever it sees (its output's scale near zero)."""
+    policy.meta = policy.meta.model_copy(update={"target": policy.meta.target.model_copy(
+        update={"mean": list(q_arm), "std": [1e-4] * len(q_arm)})})
+    policy._mean, policy._std = np.asarray(q_arm), np.full(len(q_arm), 1e-4)
+    return policy
+
+
+@pytest.mark.sim
+def test_a_low_tilted_side_grasp_is_levelled_and_set_at_the_skills_height():
+    """The projection of a side grasp: a proposal 3 cm low and tilted 12 degrees comes back
+    with its approach level, the thumb's axis vertical and the grasp frame at
+    ``side_grasp_height`` of the object as the camera measures it, its position across the
+    table kept; ``project="none"`` executes the proposal as it is."""
+    from skillgraph.kinematics.ik import Target
+    from skillgraph.perception.geometry import describe
+    from skillgraph.policy.grounding import ground
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.expert import ExpertPolicy, side_grasp_height
+    from skillgraph.sim.world import SimWorld
+
+    world = SimWorld(load_robot("humanoid"), "bar", 0)
+    try:
+        skill = skills.get("side_grasp")
+        arm = "right" if world.scene.pose("fanta").position[1] <= 0 else "left"
+        p = skill.params({"obj": "fanta", "arm": arm})
+        joints = list(world.profile.arms[arm].joints)
+        frame = world.profile.arms[arm].grasp("side_grasp", "side").frame
+        expert = ExpertPolicy().key_pose(skill, p, world, lambda *a: [])
+        q = world.q_full()
+        for j, v in zip(joints, expert.q_arm, strict=True):
+            q[world.model.index(j)] = v
+        low = world.model.frame_pose(q, frame)
+        a = np.radians(12.0)
+        tilt = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+        low[:3, :3] = low[:3, :3] @ tilt
+        low[2, 3] -= 0.03
+        policy = RASNetSimPolicy()
+        res = policy._arm_ik(world, arm, frame).solve(Target.pose(low), q)
+        assert res.converged
+        low = world.model.frame_pose(res.q, frame)
+        assert abs(low[2, 2]) > 0.15                      # the proposal's approach is tilted
+
+        obs = world.observe()
+        q_out, dz = policy._projected_side(world, arm, res.q, "fanta", obs)
+        out = world.model.frame_pose(q_out, frame)
+        _, mask = ground(obs.rgb, "fanta", observation=obs)
+        height = describe(mask, obs.camera_model, obs.table_z).height_m
+        want_z = side_grasp_height(world.profile, arm, obs.table_z, obs.table_z + height)
+        assert abs(out[2, 2]) < 0.02 and abs(abs(out[2, 1]) - 1.0) < 2e-4
+        assert np.sign(out[2, 1]) == np.sign(low[2, 1])   # the thumb stays on its side
+        assert abs(out[2, 3] - want_z) < 2e-3 and dz == pytest.approx(want_z - low[2, 3])
+        np.testing.assert_allclose(out[:2, 3], low[:2, 3], atol=2e-3)
+        heading = lambda t: np.arctan2(t[1, 2], t[0, 2])  # noqa: E731
+        assert abs(heading(out) - heading(low)) < np.radians(1.0)
+
+        # through key_pose: a network pinned to the low proposal
+        q_low = [res.q[world.model.index(j)] for j in joints]
+        for project, want in (("none", q_low), ("skill", [q_out[world.model.index(j)]
+                                                          for j in joints])):
+            net = _pinned(make_policy(joints=joints), q_low)
+            kp = RASNetSimPolicy({"side_grasp": net}, gmm_mode="none", project=project
+                                 ).key_pose(skill, p, world, lambda *a: [])
+            np.testing.assert_allclose(kp.q_arm, want, atol=5e-3)
+            assert (kp.info["projected_dz_m"] is None) == (project == "none")
+    finally:
+        world.close()
+
+
+def test_an_unknown_projection_is_refused_by_name():
+    from skillgraph.errors import UnknownNameError
+
+    with pytest.raises(UnknownNameError, match="projection"):
+        RASNetSimPolicy(project="levelled")
+
+
 @pytest.mark.parametrize("folder", sorted(
     p.parent for p in (Path(__file__).parents[2] / "skills" / "checkpoints").glob("*/*/config.json")))
 def test_every_shipped_checkpoint_loads_for_its_robot_and_covers_its_arms(folder, monkeypatch,
