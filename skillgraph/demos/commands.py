@@ -198,10 +198,11 @@ def eval_cmd(
         "steps; none: the proposal or nothing.")
     ] = "yaw",
     project: Annotated[str, typer.Option(
-        "--project", help="skill (default): a side grasp's proposal is levelled and set to "
-        "the skill's grasp height over the object as the camera measures it, before the "
-        "check; none: the network's output as it is (the paper's).")
-    ] = "skill",
+        "--project", help="axis (default): a side grasp's proposal is levelled, set to the "
+        "skill's grasp height and its grasp point put on the object's axis, as the camera "
+        "measures them, before the check; level: the network's grasp point kept; none: the "
+        "network's output as it is (the paper's).")
+    ] = "axis",
     as_json: JsonOpt = False,
 ) -> None:
     """Acc_s, Acc_t and Acc = Acc_s x Acc_t of a learned skill on unseen seeded scenes."""

@@ -195,7 +195,7 @@ def evaluate(skill: str, robot: str = "humanoid", trials: int = 20,
              checkpoint: str | Path | None = None, first_seed: int = EVAL_FIRST_SEED,
              planner: str = "rule_based", policy: str = "rasnet",
              progress: Callable[[TrialResult], None] | None = None,
-             search: str = "yaw", project: str = "skill") -> EvalResult:
+             search: str = "yaw", project: str = "axis") -> EvalResult:
     """Evaluate ``skill``'s checkpoint on ``trials`` unseen seeds per object.
 
     Args:
@@ -214,8 +214,8 @@ def evaluate(skill: str, robot: str = "humanoid", trials: int = 20,
         search: the ``rasnet`` policy's search when the check refuses a proposal
             (:class:`~skillgraph.policy.sim_policy.RASNetSimPolicy`): ``yaw`` or ``none``.
         project: the ``rasnet`` policy's projection of a side grasp's proposal onto the
-            skill's constraints before the check: ``skill`` or ``none`` (the paper's: the
-            network's output as it is).
+            skill's constraints before the check: ``axis``, ``level`` or ``none`` (the
+            paper's: the network's output as it is; ``RASNetSimPolicy.PROJECTIONS``).
 
     Raises:
         UnknownNameError: unknown skill, robot, planner, GMM mode or object.

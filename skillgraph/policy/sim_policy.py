@@ -116,7 +116,7 @@ class RASNetSimPolicy:
         gmm_mode: GMM refinement (``snap``, ``none``, ``gate``, ``blend``); default: each
             checkpoint's own.
         search: ``yaw`` (default) or ``none``: the search round a refused proposal.
-        project: ``skill`` (default) or ``none``: see :meth:`_projected_side`.
+        project: ``axis`` (default), ``level`` or ``none``: see :attr:`PROJECTIONS`.
 
     """
 
@@ -128,6 +128,8 @@ class RASNetSimPolicy:
     #: away from clutter, and a checkpoint trained on its nominal poses leaves those turns here.
     YAW_STEPS_DEG = (0,) + tuple(s * d for d in range(15, 121, 15) for s in (-1, 1))
     HEIGHT_STEPS_M = (0.0, 0.015, -0.012)
+    #: ... then, at each turn, 1 cm shallower along the approach (the demonstrator's last step)
+    SHALLOWER_M = 0.01
     #: proposals the motion's check judges at most (each costs up to seconds: continuation IK,
     #: collision paths, maybe a path search), as the demonstrator's ``max_checked``
     MAX_CHECKED = 40
@@ -146,12 +148,15 @@ class RASNetSimPolicy:
     POUR_TURN_STEPS_DEG = (0,) + tuple(s * d for d in range(20, 81, 20) for s in (-1, 1))
     HEIGHT_STEPS_POUR_M = (0.0, 0.02, 0.04, -0.02)
 
-    #: ``project`` values: ``skill`` (the default) puts a side grasp's proposal on the
-    #: skill's own constraints before the check; ``none`` checks the network's output as it is
-    PROJECTIONS = ("skill", "none")
+    #: ``project`` values, how a side grasp's proposal is put on the skill's own constraints
+    #: before the check (:meth:`_projected_side`): ``axis`` (the default) levels it, sets its
+    #: height and puts its grasp point on the object's axis as the camera measures them;
+    #: ``level`` keeps the network's grasp point across the table; ``none`` checks the
+    #: network's output as it is (the paper's)
+    PROJECTIONS = ("axis", "level", "none")
 
     def __init__(self, checkpoints: dict | None = None, gmm_mode: str | None = None,
-                 search: str = "yaw", project: str = "skill"):
+                 search: str = "yaw", project: str = "axis"):
         from skillgraph.errors import UnknownNameError
         from skillgraph.policy.policy import RASNetPolicy
 
@@ -264,13 +269,14 @@ class RASNetSimPolicy:
             q[world.model.index(j)] = v
         approach = getattr(skill, "approach", None)
         projected = None
-        if self.project == "skill" and skill.motion == "grasp" and approach == "side":
-            projected = self._projected_side(world, arm, q, params.obj, obs)
+        if self.project != "none" and skill.motion == "grasp" and approach == "side":
+            projected = self._projected_side(world, arm, q, params.obj, obs,
+                                             on_axis=self.project == "axis")
             if projected is not None:
                 q, q_arm = projected[0], np.array([projected[0][world.model.index(j)]
                                                    for j in joints])
         problems = check(arm, None, None, q)
-        turned = (0.0, 0.0)
+        turned = (0.0, 0.0, 0.0)
         carry = skill.motion == "deliver"
         alternatives = None  # the search round a refused proposal, if the skill has one
         if problems and self.search == "yaw" and skill.motion == "pour":
@@ -280,10 +286,13 @@ class RASNetSimPolicy:
                      else world.profile.arms[arm].grasp(skill.name, approach).frame)
             heights = (self.HEIGHT_STEPS_CARRY_M if carry else
                        self.HEIGHT_STEPS_M if approach == "side" else self.HEIGHT_STEPS_TOP_M)
-            alternatives = self._turned(world, arm, joints, q, frame, heights)
-        for deg, dz, q_alt in itertools.islice(alternatives or (), self.MAX_CHECKED - 1):
+            alternatives = self._turned(world, arm, joints, q, frame, heights,
+                                        accept=self._clear(skill, params, world),
+                                        back=self.SHALLOWER_M if approach == "side" and not carry
+                                        else 0.0)
+        for deg, dz, *back, q_alt in itertools.islice(alternatives or (), self.MAX_CHECKED - 1):
             if not check(arm, None, None, q_alt):
-                problems, turned = [], (deg, dz)
+                problems, turned = [], (deg, dz, back[0] if back else 0.0)
                 q_arm = np.array([q_alt[world.model.index(j)] for j in joints])
                 break
         if problems:
@@ -293,12 +302,15 @@ class RASNetSimPolicy:
                                               "log_likelihood": pred.log_likelihood,
                                               "yaw_turned_deg": turned[0],
                                               "raised_m": turned[1],
-                                              "projected_dz_m": (None if projected is None
-                                                                 else projected[1])})
+                                              "drawn_back_m": turned[2],
+                                              "projected_m": (None if projected is None
+                                                              else projected[1])})
 
-    def _projected_side(self, world, arm: str, q: np.ndarray, obj: str, obs):
-        """Return ``(q, dz)``: a side-grasp proposal put on the side grasp's own constraints, or
-        None where it cannot be (the object's height not measured, or no IK solution).
+    def _projected_side(self, world, arm: str, q: np.ndarray, obj: str, obs,
+                        on_axis: bool = True):
+        """Return ``(q, (dx, dy, dz))``: a side-grasp proposal put on the side grasp's own
+        constraints and how far its grasp point moved (m), or None where it cannot be (the
+        object's height not measured, or no IK solution).
 
         Beyond the paper, whose network output is executed as it is. A joint-space regression
         from 40 demonstrations places the hand about 1 cm from the object's axis, but errs in
@@ -309,9 +321,15 @@ class RASNetSimPolicy:
         not need to learn: the approach is level, the thumb's axis vertical, and the grasp
         frame at ``side_grasp_height`` over the object as the camera measures it (its height
         above the table plane from its grounded mask, ``skillgraph.perception.geometry.
-        describe``). So the proposal's grasp frame keeps its position across the table and its
-        approach's heading (what the network learned from the frame), is levelled and set to
-        that height, and is solved by IK from the proposal. ``dz`` is the height change (m).
+        describe``). So the proposal's grasp frame keeps its approach's heading (what the
+        network learned from the frame), is levelled and set to that height, and is solved by
+        IK from the proposal. With ``on_axis`` its grasp point also goes onto the object's
+        axis where the camera sees its base (``Descriptors.foot_xy_m``: 0.4 cm from the true
+        axis on the median of 20 Fanta scenes, 2.2 cm at worst). The network's point is
+        within about 1 cm of it on scenes like its demonstrations, but where the arm on the
+        object's side is blocked and the other arm reaches across, which the demonstrations
+        rarely show, the mirrored proposal's point was 10-11 cm off (Fanta seeds 100006,
+        100009: the palm in a neighbour); without ``on_axis`` the network's point is kept.
         """
         from skillgraph.kinematics.ik import Target
         from skillgraph.perception.geometry import describe
@@ -326,7 +344,8 @@ class RASNetSimPolicy:
             return None
         if mask is None or not mask.any():
             return None
-        height = describe(mask, obs.camera_model, obs.table_z).height_m
+        seen = describe(mask, obs.camera_model, obs.table_z)
+        height = seen.height_m
         if not np.isfinite(height) or height <= 0:
             return None
         frame = world.profile.arms[arm].grasp("side_grasp", "side").frame
@@ -338,12 +357,15 @@ class RASNetSimPolicy:
         y = np.array([0.0, 0.0, 1.0 if pose[2, 1] >= 0 else -1.0])  # the thumb's side kept
         target = np.eye(4)
         target[:3, :3] = np.column_stack([np.cross(y, z), y, z])
-        target[:3, 3] = np.r_[pose[:2, 3], side_grasp_height(
-            world.profile, arm, obs.table_z, obs.table_z + height)]
+        xy = pose[:2, 3]
+        if on_axis and np.all(np.isfinite(seen.foot_xy_m)):
+            xy = np.asarray(seen.foot_xy_m, dtype=float)
+        target[:3, 3] = np.r_[xy, side_grasp_height(world.profile, arm, obs.table_z,
+                                                    obs.table_z + height)]
         res = self._arm_ik(world, arm, frame).solve(Target.pose(target), q)
         if not res.converged:
             return None
-        return res.q, float(target[2, 3] - pose[2, 3])
+        return res.q, tuple(float(v) for v in target[:3, 3] - pose[:3, 3])
 
     def _arm_ik(self, world, arm: str, frame: str):
         from skillgraph.kinematics.ik import ArmIK
@@ -378,27 +400,48 @@ class RASNetSimPolicy:
                 if res.converged:
                     yield float(deg), float(dz), res.q
 
-    def _turned(self, world, arm: str, joints: list[str], q: np.ndarray, frame: str | None = None,
-                heights=HEIGHT_STEPS_M):
-        """Yield ``(deg, dz, q)``: the proposal turned about the vertical through its grasp point.
+    @staticmethod
+    def _clear(skill, params, world):
+        """The demonstrator's ``accept(q)`` for IK (the key configuration touches nothing but its
+        object) and its restart budget, for the search's IK; None in a world without a scene
+        to check against (the motion's check is then the only judge)."""
+        from skillgraph.sim.expert import ExpertPolicy
 
-        Also raised or lowered a little, as the demonstrator does when the arm is at its limits.
+        if getattr(world, "scene", None) is None:
+            return None
+
+        rejections = ExpertPolicy.max_rejections.get(skill.motion,
+                                                     ExpertPolicy.max_rejections_default)
+        return ExpertPolicy._collision_free(skill, params, world), rejections
+
+    def _turned(self, world, arm: str, joints: list[str], q: np.ndarray, frame: str | None = None,
+                heights=HEIGHT_STEPS_M, accept=None, back: float = 0.0):
+        """Yield ``(deg, dz, back, q)``: the proposal turned about the vertical through its grasp
+        point.
+
+        Also raised or lowered a little, or drawn ``back`` along its approach (a shallower
+        grasp), as the demonstrator does when the arm is at its limits or the hand's sides
+        brush a neighbour.
 
         A side grasp's grasp frame has its origin on the held object's axis, so turning the
         frame about the vertical line through that origin approaches the same (predicted)
         object from another side: the demonstrator's own alternatives (15 deg steps about the
         nominal yaw, ``ExpertPolicy.side_poses``), here about the learned proposal. Each is
         solved by IK from the proposal (the other joints kept) and only converged ones are
-        yielded; the motion's check judges them.
+        yielded; the motion's check judges them. ``accept``, ``(accept(q), max_rejections)``,
+        has the IK restart, from the proposal and then from the arm as it is, while its
+        solution collides, as the demonstrator's does: the arm's posture is the IK's business,
+        not the network's, and the check would refuse a posture in the body or the clutter.
         """
         from skillgraph.kinematics.ik import Target
 
         frame = frame or world.profile.arms[arm].ee_frame
         ik = self._arm_ik(world, arm, frame)
         pose = world.model.frame_pose(q, frame)
+        steps = [(dz, 0.0) for dz in heights] + ([(0.0, back)] if back else [])
         for deg in self.YAW_STEPS_DEG:
-            for dz in heights:
-                if deg == 0 and dz == 0.0:
+            for dz, b in steps:
+                if deg == 0 and dz == 0.0 and b == 0.0:
                     continue          # the proposal itself, already refused
                 a = np.radians(deg)
                 rz = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0],
@@ -406,6 +449,16 @@ class RASNetSimPolicy:
                 target = pose.copy()
                 target[:3, :3] = rz @ pose[:3, :3]
                 target[2, 3] += dz
-                res = ik.solve(Target.pose(target), q)
-                if res.converged:
-                    yield float(deg), float(dz), res.q
+                target[:2, 3] -= target[:2, 2] * b
+                if accept is None:
+                    res = ik.solve(Target.pose(target), q)
+                    if res.converged:
+                        yield float(deg), float(dz), float(b), res.q
+                    continue
+                found: list[np.ndarray] = []
+                for start in (q, world.q_full()):   # the proposal's posture, then the arm's now
+                    res = ik.solve(Target.pose(target), start, accept=accept[0],
+                                   max_rejections=accept[1])
+                    if res.converged and not any(np.abs(res.q - f).max() < 0.1 for f in found):
+                        found.append(res.q)
+                        yield float(deg), float(dz), float(b), res.q

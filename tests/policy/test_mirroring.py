@@ -90,22 +90,26 @@ def test_a_refused_side_grasp_is_turned_about_the_predicted_object_axis():
     p._mean, p._std = np.asarray(p.meta.target.mean), np.asarray(p.meta.target.std)
     ee = PROFILE.arms["right"].ee_frame
     sim = RASNetSimPolicy({"side_grasp": p}, gmm_mode="none")
-    for refused, (deg, dz) in ((1, (0.0, 0.015)), (3, (-15.0, 0.0))):
+    # at each turn: raised, lowered, then drawn 1 cm back along the approach (shallower)
+    for refused, (deg, dz, back) in ((1, (0.0, 0.015, 0.0)), (3, (0.0, 0.0, 0.01)),
+                                     (4, (-15.0, 0.0, 0.0))):
         check = RefuseFirst(refused)
         kp = sim.key_pose(skills.get("side_grasp"), params("right"), world, check)
         assert len(check.calls) == refused + 1
-        assert (kp.info["yaw_turned_deg"], kp.info["raised_m"]) == (deg, dz)
+        assert (kp.info["yaw_turned_deg"], kp.info["raised_m"], kp.info["drawn_back_m"]) == (
+            deg, dz, back)
         t0 = world.model.frame_pose(check.calls[0], ee)
         t1 = world.model.frame_pose(check.calls[-1], ee)
-        assert np.allclose(t1[:3, 3], t0[:3, 3] + [0, 0, dz], atol=2e-3)  # same grasp point
+        want = t0[:3, 3] + [0, 0, dz] - back * np.r_[t1[:2, 2], 0.0]
+        assert np.allclose(t1[:3, 3], want, atol=2e-3)  # same grasp point, or 1 cm back
         yaw = np.degrees(np.arctan2(t1[1, 2], t1[0, 2]) - np.arctan2(t0[1, 2], t0[0, 2]))
         assert yaw == pytest.approx(deg, abs=0.5)
         assert np.allclose([check.calls[-1][world.model.index(j)] for j in RIGHT], kp.q_arm)
     check = RefuseFirst(10**6)      # everything refused: the proposal's reasons
     with pytest.raises(InfeasibleError, match="r_palm hits sprite"):
         sim.key_pose(skills.get("side_grasp"), params("right"), world, check)
-    # the proposal, then those of the turns out to 120 deg x 3 heights that IK reaches, at
-    # most MAX_CHECKED in all (beyond the 45 deg of 7 yaws x 3 heights)
+    # the proposal, then those of the turns out to 120 deg x 4 steps that IK reaches, at
+    # most MAX_CHECKED in all (beyond the 45 deg of 7 yaws x 3 steps)
     assert 1 + 20 < len(check.calls) <= RASNetSimPolicy.MAX_CHECKED
     z0 = world.model.frame_pose(check.calls[0], ee)[:3, 2]
     for q in check.calls[1:]:

@@ -210,8 +210,8 @@ def test_a_refused_top_grasp_is_turned_about_the_vertical_and_raised():
         before = world.model.frame_pose(q, frame)
         policy = RASNetSimPolicy({"top_pinch": make_policy()})
         seen = 0
-        for deg, dz, q_alt in policy._turned(world, arm, list(spec.joints), q, frame,
-                                             RASNetSimPolicy.HEIGHT_STEPS_TOP_M):
+        for deg, dz, _, q_alt in policy._turned(world, arm, list(spec.joints), q, frame,
+                                                RASNetSimPolicy.HEIGHT_STEPS_TOP_M):
             after = world.model.frame_pose(q_alt, frame)
             assert dz >= 0.0
             np.testing.assert_allclose(after[:3, 3], before[:3, 3] + [0, 0, dz], atol=2e-3)
@@ -284,11 +284,12 @@ def _pinned(policy, q_arm):
 
 
 @pytest.mark.sim
-def test_a_low_tilted_side_grasp_is_levelled_and_set_at_the_skills_height():
-    """The projection of a side grasp: a proposal 3 cm low and tilted 12 degrees comes back
-    with its approach level, the thumb's axis vertical and the grasp frame at
-    ``side_grasp_height`` of the object as the camera measures it, its position across the
-    table kept; ``project="none"`` executes the proposal as it is."""
+def test_a_low_tilted_side_grasp_off_the_axis_is_put_on_the_skills_constraints():
+    """The projection of a side grasp: a proposal 3 cm low, 2.5 cm off the can's axis and
+    tilted 12 degrees comes back with its approach level, the thumb's axis vertical and the
+    grasp frame at ``side_grasp_height`` of the object as the camera measures it; on the
+    measured axis (``project="axis"``) or where the proposal put it across the table
+    (``"level"``); ``"none"`` executes the proposal as it is."""
     from skillgraph.kinematics.ik import Target
     from skillgraph.perception.geometry import describe
     from skillgraph.policy.grounding import ground
@@ -312,6 +313,7 @@ def test_a_low_tilted_side_grasp_is_levelled_and_set_at_the_skills_height():
         tilt = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
         low[:3, :3] = low[:3, :3] @ tilt
         low[2, 3] -= 0.03
+        low[:2, 3] += (0.015, -0.02)
         policy = RASNetSimPolicy()
         res = policy._arm_ik(world, arm, frame).solve(Target.pose(low), q)
         assert res.converged
@@ -319,27 +321,34 @@ def test_a_low_tilted_side_grasp_is_levelled_and_set_at_the_skills_height():
         assert abs(low[2, 2]) > 0.15                      # the proposal's approach is tilted
 
         obs = world.observe()
-        q_out, dz = policy._projected_side(world, arm, res.q, "fanta", obs)
-        out = world.model.frame_pose(q_out, frame)
         _, mask = ground(obs.rgb, "fanta", observation=obs)
-        height = describe(mask, obs.camera_model, obs.table_z).height_m
-        want_z = side_grasp_height(world.profile, arm, obs.table_z, obs.table_z + height)
-        assert abs(out[2, 2]) < 0.02 and abs(abs(out[2, 1]) - 1.0) < 2e-4
-        assert np.sign(out[2, 1]) == np.sign(low[2, 1])   # the thumb stays on its side
-        assert abs(out[2, 3] - want_z) < 2e-3 and dz == pytest.approx(want_z - low[2, 3])
-        np.testing.assert_allclose(out[:2, 3], low[:2, 3], atol=2e-3)
+        seen = describe(mask, obs.camera_model, obs.table_z)
+        want_z = side_grasp_height(world.profile, arm, obs.table_z, obs.table_z + seen.height_m)
+        axis = np.array(world.scene.pose("fanta").position[:2])
         heading = lambda t: np.arctan2(t[1, 2], t[0, 2])  # noqa: E731
-        assert abs(heading(out) - heading(low)) < np.radians(1.0)
+        out_q = {}
+        for on_axis, want_xy in ((False, low[:2, 3]), (True, np.array(seen.foot_xy_m))):
+            q_out, moved = policy._projected_side(world, arm, res.q, "fanta", obs,
+                                                  on_axis=on_axis)
+            out = world.model.frame_pose(q_out, frame)
+            assert abs(out[2, 2]) < 0.02 and abs(abs(out[2, 1]) - 1.0) < 2e-4
+            assert np.sign(out[2, 1]) == np.sign(low[2, 1])   # the thumb stays on its side
+            assert abs(out[2, 3] - want_z) < 2e-3
+            np.testing.assert_allclose(moved, out[:3, 3] - low[:3, 3], atol=2e-3)
+            np.testing.assert_allclose(out[:2, 3], want_xy, atol=2e-3)
+            assert abs(heading(out) - heading(low)) < np.radians(1.0)
+            out_q["axis" if on_axis else "level"] = [q_out[world.model.index(j)] for j in joints]
+        assert np.linalg.norm(np.array(seen.foot_xy_m) - axis) < 0.01  # the camera's axis
 
         # through key_pose: a network pinned to the low proposal
         q_low = [res.q[world.model.index(j)] for j in joints]
-        for project, want in (("none", q_low), ("skill", [q_out[world.model.index(j)]
-                                                          for j in joints])):
+        for project, want in (("none", q_low), ("level", out_q["level"]),
+                              ("axis", out_q["axis"])):
             net = _pinned(make_policy(joints=joints), q_low)
             kp = RASNetSimPolicy({"side_grasp": net}, gmm_mode="none", project=project
                                  ).key_pose(skill, p, world, lambda *a: [])
             np.testing.assert_allclose(kp.q_arm, want, atol=5e-3)
-            assert (kp.info["projected_dz_m"] is None) == (project == "none")
+            assert (kp.info["projected_m"] is None) == (project == "none")
     finally:
         world.close()
 
@@ -391,3 +400,39 @@ def test_the_target_channel_shows_the_skills_target_param(monkeypatch):
     RASNetSimPolicy._target(Needs(), pour, pour.params({"obj": "bottle", "into": "cup"}),
                             world.obs, world)
     assert seen == ["hand", "fanta", "cup"]
+
+
+@pytest.mark.sim
+def test_the_search_hands_the_check_only_postures_clear_of_the_body_and_the_scene():
+    """The turns round a refused side grasp are solved by IK that restarts while the arm's
+    posture collides (the demonstrator's ``accept``): every one the check is given is clear,
+    where the IK from the proposal alone gives colliding ones too."""
+    import itertools
+
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.expert import ExpertPolicy
+    from skillgraph.sim.world import SimWorld
+
+    world = SimWorld(load_robot("humanoid"), "bar", 0)
+    try:
+        skill = skills.get("side_grasp")
+        arm = "right" if world.scene.pose("fanta").position[1] <= 0 else "left"
+        p = skill.params({"obj": "fanta", "arm": arm})
+        joints = list(world.profile.arms[arm].joints)
+        frame = world.profile.arms[arm].grasp("side_grasp", "side").frame
+        expert = ExpertPolicy().key_pose(skill, p, world, lambda *a: [])
+        q = world.q_full()
+        for j, v in zip(joints, expert.q_arm, strict=True):
+            q[world.model.index(j)] = v
+        policy = RASNetSimPolicy()
+        accept = policy._clear(skill, p, world)
+        n = RASNetSimPolicy.MAX_CHECKED
+        plain = [c[-1] for c in itertools.islice(
+            policy._turned(world, arm, joints, q, frame), n)]
+        clear = [c[-1] for c in itertools.islice(
+            policy._turned(world, arm, joints, q, frame, accept=accept, back=0.01), n)]
+        assert len(clear) >= 10
+        assert all(accept[0](c) for c in clear)
+        assert not all(accept[0](c) for c in plain)
+    finally:
+        world.close()
