@@ -148,11 +148,13 @@ class RASNetSimPolicy:
     POUR_TURN_STEPS_DEG = (0,) + tuple(s * d for d in range(20, 81, 20) for s in (-1, 1))
     HEIGHT_STEPS_POUR_M = (0.0, 0.02, 0.04, -0.02)
 
-    #: ``project`` values, how a side grasp's proposal is put on the skill's own constraints
-    #: before the check (:meth:`_projected_side`): ``axis`` (the default) levels it, sets its
-    #: height and puts its grasp point on the object's axis as the camera measures them;
-    #: ``level`` keeps the network's grasp point across the table; ``none`` checks the
-    #: network's output as it is (the paper's)
+    #: ``project`` values, how a grasp's proposal is put on the skill's own constraints
+    #: before the check: ``axis`` (the default) levels a side grasp, sets its height and puts
+    #: its grasp point on the object's axis as the camera measures them
+    #: (:meth:`_projected_side`), and moves a power grasp from above over the measured axis
+    #: (:meth:`_projected_top`); ``level`` only levels a side grasp and sets its height,
+    #: keeping the network's grasp point; ``none`` checks the network's output as it is
+    #: (the paper's)
     PROJECTIONS = ("axis", "level", "none")
 
     def __init__(self, checkpoints: dict | None = None, gmm_mode: str | None = None,
@@ -272,9 +274,12 @@ class RASNetSimPolicy:
         if self.project != "none" and skill.motion == "grasp" and approach == "side":
             projected = self._projected_side(world, arm, q, params.obj, obs,
                                              on_axis=self.project == "axis")
-            if projected is not None:
-                q, q_arm = projected[0], np.array([projected[0][world.model.index(j)]
-                                                   for j in joints])
+        elif (self.project == "axis" and skill.motion == "grasp" and approach == "top"
+              and skill.posture != "top_pinch"):
+            projected = self._projected_top(world, arm, q, skill, params.obj, obs)
+        if projected is not None:
+            q, q_arm = projected[0], np.array([projected[0][world.model.index(j)]
+                                               for j in joints])
         problems = check(arm, None, None, q)
         turned = (0.0, 0.0, 0.0)
         carry = skill.motion == "deliver"
@@ -366,6 +371,52 @@ class RASNetSimPolicy:
         if not res.converged:
             return None
         return res.q, tuple(float(v) for v in target[:3, 3] - pose[:3, 3])
+
+    def _projected_top(self, world, arm: str, q: np.ndarray, skill, obj: str, obs):
+        """Return ``(q, (dx, dy, dz))``: a power grasp from above moved across the table so
+        that its grasp point is where the demonstrator puts it over the object's axis as the
+        camera sees it (toward the fingertips and the thumb, ``ExpertPolicy.grasp_candidates``),
+        its height and rotation the network's; None where it cannot be.
+
+        Only across the table: the height the camera reads for a squashed can is 1-3 cm under
+        its top, and set from it the fingers went into the table (lift_up/coke 0.10 against
+        0.55 unprojected, seeds 100000-100019). Not for a pinch (top_pinch/tissue 0.00 either
+        way: what it misses is millimetres of height and the turn to the object's sides).
+        """
+        from skillgraph.kinematics.ik import Target
+        from skillgraph.perception.geometry import describe
+        from skillgraph.policy.grounding import ground
+        from skillgraph.sim.expert import ExpertPolicy, _has_gripper
+
+        if obs.camera_model is None or obs.table_z is None:
+            return None
+        try:
+            _, mask = ground(obs.rgb, obj, observation=obs)
+        except GroundingError:
+            return None
+        if mask is None or not mask.any():
+            return None
+        seen = describe(mask, obs.camera_model, obs.table_z)
+        if not np.all(np.isfinite(seen.foot_xy_m)) or not np.isfinite(seen.height_m):
+            return None
+        self._scripted = getattr(self, "_scripted", None) or ExpertPolicy()
+        expert = self._scripted
+        frame = world.profile.arms[arm].ee_frame
+        pose = world.model.frame_pose(q, frame)
+        rot = pose[:3, :3]
+        tall = seen.height_m > expert.tall_m
+        ahead = 0.0 if tall or _has_gripper(world, arm) else expert.top_grasp_ahead_m
+        thumbward = expert.tall_grasp_thumbward_m if tall else expert.top_grasp_thumbward_m
+        side = thumbward * expert._thumb_side(world, arm, skill.posture)
+        point = np.r_[np.asarray(seen.foot_xy_m, dtype=float), pose[2, 3]]
+        point += rot[:, 0] * ahead - rot[:, 1] * side
+        point[2] = pose[2, 3]
+        target = pose.copy()
+        target[:3, 3] = point
+        res = self._arm_ik(world, arm, frame).solve(Target.pose(target), q)
+        if not res.converged:
+            return None
+        return res.q, tuple(float(v) for v in point - pose[:3, 3])
 
     def _arm_ik(self, world, arm: str, frame: str):
         from skillgraph.kinematics.ik import ArmIK

@@ -436,3 +436,64 @@ def test_the_search_hands_the_check_only_postures_clear_of_the_body_and_the_scen
         assert not all(accept[0](c) for c in plain)
     finally:
         world.close()
+
+
+@pytest.mark.sim
+def test_a_power_grasp_from_above_off_the_object_is_moved_over_it_as_the_camera_sees_it():
+    """The projection of a power grasp from above: a proposal 2.5 cm off across the table
+    comes back over the object's axis where the demonstrator puts it (toward the fingertips
+    and the thumb), at the proposal's height and rotation; ``project="none"`` and ``"level"``
+    leave it as it is."""
+    from skillgraph.kinematics.ik import Target
+    from skillgraph.perception.geometry import describe
+    from skillgraph.policy.grounding import ground
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.expert import ExpertPolicy
+    from skillgraph.sim.world import SimWorld
+
+    name, obj = "lift_up", "coke"
+    world = SimWorld(load_robot("humanoid"), "bar", 0)
+    try:
+        skill = skills.get(name)
+        arm = "right" if world.scene.pose(obj).position[1] <= 0 else "left"
+        p = skill.params({"obj": obj, "arm": arm})
+        spec = world.profile.arms[arm]
+        joints = list(spec.joints)
+        frame = spec.ee_frame
+        expert = ExpertPolicy()
+        kp = expert.key_pose(skill, p, world, lambda *a: [])
+        q = world.q_full()
+        for j, v in zip(joints, kp.q_arm, strict=True):
+            q[world.model.index(j)] = v
+        off = world.model.frame_pose(q, frame)
+        off[:2, 3] += (0.02, -0.015)
+        policy = RASNetSimPolicy()
+        res = policy._arm_ik(world, arm, frame).solve(Target.pose(off), q)
+        assert res.converged
+        off = world.model.frame_pose(res.q, frame)
+
+        obs = world.observe()
+        _, mask = ground(obs.rgb, obj, observation=obs)
+        foot = np.array(describe(mask, obs.camera_model, obs.table_z).foot_xy_m)
+        assert np.linalg.norm(foot - world.scene.pose(obj).position[:2]) < 0.01
+        # the demonstrator's offsets, in the hand's own axes
+        side = expert.top_grasp_thumbward_m * expert._thumb_side(world, arm, skill.posture)
+        assert side != 0.0
+        want = foot + (off[:3, 0] * expert.top_grasp_ahead_m - off[:3, 1] * side)[:2]
+        q_out, moved = policy._projected_top(world, arm, res.q, skill, obj, obs)
+        out = world.model.frame_pose(q_out, frame)
+        np.testing.assert_allclose(out[:2, 3], want, atol=2e-3)
+        assert abs(out[2, 3] - off[2, 3]) < 2e-3
+        np.testing.assert_allclose(out[:3, :3], off[:3, :3], atol=0.01)
+        np.testing.assert_allclose(moved, out[:3, 3] - off[:3, 3], atol=2e-3)
+
+        q_off = [res.q[world.model.index(j)] for j in joints]
+        for project in ("none", "level", "axis"):
+            net = _pinned(make_policy(joints=joints, skill=name), q_off)
+            kp = RASNetSimPolicy({name: net}, gmm_mode="none", project=project
+                                 ).key_pose(skill, p, world, lambda *a: [])
+            want_q = ([q_out[world.model.index(j)] for j in joints] if project == "axis"
+                      else q_off)
+            np.testing.assert_allclose(kp.q_arm, want_q, atol=5e-3)
+    finally:
+        world.close()
