@@ -311,6 +311,23 @@ class RASNetSimPolicy:
                                               "projected_m": (None if projected is None
                                                               else projected[1])})
 
+    @staticmethod
+    def _measured(obs, obj: str):
+        """The object's descriptors as the camera measures them (its grounded mask cast on the
+        table plane, ``perception.geometry.describe``); None where they cannot be had."""
+        from skillgraph.perception.geometry import describe
+        from skillgraph.policy.grounding import ground
+
+        if obs.camera_model is None or obs.table_z is None:
+            return None
+        try:
+            _, mask = ground(obs.rgb, obj, observation=obs)
+        except GroundingError:
+            return None
+        if mask is None or not mask.any():
+            return None
+        return describe(mask, obs.camera_model, obs.table_z)
+
     def _projected_side(self, world, arm: str, q: np.ndarray, obj: str, obs,
                         on_axis: bool = True):
         """Return ``(q, (dx, dy, dz))``: a side-grasp proposal put on the side grasp's own
@@ -337,19 +354,11 @@ class RASNetSimPolicy:
         100009: the palm in a neighbour); without ``on_axis`` the network's point is kept.
         """
         from skillgraph.kinematics.ik import Target
-        from skillgraph.perception.geometry import describe
-        from skillgraph.policy.grounding import ground
         from skillgraph.sim.expert import side_grasp_height
 
-        if obs.camera_model is None or obs.table_z is None:
+        seen = self._measured(obs, obj)
+        if seen is None:
             return None
-        try:
-            _, mask = ground(obs.rgb, obj, observation=obs)
-        except GroundingError:
-            return None
-        if mask is None or not mask.any():
-            return None
-        seen = describe(mask, obs.camera_model, obs.table_z)
         height = seen.height_m
         if not np.isfinite(height) or height <= 0:
             return None
@@ -384,20 +393,11 @@ class RASNetSimPolicy:
         way: what it misses is millimetres of height and the turn to the object's sides).
         """
         from skillgraph.kinematics.ik import Target
-        from skillgraph.perception.geometry import describe
-        from skillgraph.policy.grounding import ground
         from skillgraph.sim.expert import ExpertPolicy, _has_gripper
 
-        if obs.camera_model is None or obs.table_z is None:
-            return None
-        try:
-            _, mask = ground(obs.rgb, obj, observation=obs)
-        except GroundingError:
-            return None
-        if mask is None or not mask.any():
-            return None
-        seen = describe(mask, obs.camera_model, obs.table_z)
-        if not np.all(np.isfinite(seen.foot_xy_m)) or not np.isfinite(seen.height_m):
+        seen = self._measured(obs, obj)
+        if seen is None or not np.all(np.isfinite(seen.foot_xy_m)) \
+                or not np.isfinite(seen.height_m):
             return None
         self._scripted = getattr(self, "_scripted", None) or ExpertPolicy()
         expert = self._scripted
