@@ -233,10 +233,7 @@ class RASNetSimPolicy:
         from skillgraph.sim.motion import KeyPose
 
         if getattr(skill, "checkpoint", "") is None:  # a scripted skill (place): no network
-            from skillgraph.sim.expert import ExpertPolicy
-
-            self._scripted = getattr(self, "_scripted", None) or ExpertPolicy()
-            return self._scripted.key_pose(skill, params, world, check)
+            return self._expert().key_pose(skill, params, world, check)
         robot = world.profile.name
         policy = self.policy_for(skill, robot)
         arm = params.arm
@@ -295,9 +292,9 @@ class RASNetSimPolicy:
                                         accept=self._clear(skill, params, world),
                                         back=self.SHALLOWER_M if approach == "side" and not carry
                                         else 0.0)
-        for deg, dz, *back, q_alt in itertools.islice(alternatives or (), self.MAX_CHECKED - 1):
+        for deg, dz, back, q_alt in itertools.islice(alternatives or (), self.MAX_CHECKED - 1):
             if not check(arm, None, None, q_alt):
-                problems, turned = [], (deg, dz, back[0] if back else 0.0)
+                problems, turned = [], (deg, dz, back)
                 q_arm = np.array([q_alt[world.model.index(j)] for j in joints])
                 break
         if problems:
@@ -393,14 +390,13 @@ class RASNetSimPolicy:
         way: what it misses is millimetres of height and the turn to the object's sides).
         """
         from skillgraph.kinematics.ik import Target
-        from skillgraph.sim.expert import ExpertPolicy, _has_gripper
+        from skillgraph.sim.expert import _has_gripper
 
         seen = self._measured(obs, obj)
         if seen is None or not np.all(np.isfinite(seen.foot_xy_m)) \
                 or not np.isfinite(seen.height_m):
             return None
-        self._scripted = getattr(self, "_scripted", None) or ExpertPolicy()
-        expert = self._scripted
+        expert = self._expert()
         frame = world.profile.arms[arm].ee_frame
         pose = world.model.frame_pose(q, frame)
         rot = pose[:3, :3]
@@ -418,6 +414,13 @@ class RASNetSimPolicy:
             return None
         return res.q, tuple(float(v) for v in point - pose[:3, 3])
 
+    def _expert(self):
+        """The scripted demonstrator, made once: scripted skills' key poses and its parameters."""
+        from skillgraph.sim.expert import ExpertPolicy
+
+        self._scripted = getattr(self, "_scripted", None) or ExpertPolicy()
+        return self._scripted
+
     def _arm_ik(self, world, arm: str, frame: str):
         from skillgraph.kinematics.ik import ArmIK
 
@@ -426,7 +429,7 @@ class RASNetSimPolicy:
         return self._ik[(arm, frame)]
 
     def _poured(self, world, arm: str, q: np.ndarray, params):
-        """Yield ``(deg, dz, q)``: the proposed pouring pose turned about the cup's vertical
+        """Yield ``(deg, dz, 0.0, q)``: the proposed pouring pose turned about the cup's vertical
         axis by :attr:`POUR_TURN_STEPS_DEG` and moved up by :attr:`HEIGHT_STEPS_POUR_M`, the
         held bottle upright (its axis, base to mouth, along the vertical; the turn about it left
         to the IK, as the demonstrator leaves it). The first is the proposal itself made
@@ -449,7 +452,7 @@ class RASNetSimPolicy:
                 target = Target.axis_aligned(np.r_[xy, hand[2] + dz], axis, (0.0, 0.0, 1.0))
                 res = ik.solve(target, q)
                 if res.converged:
-                    yield float(deg), float(dz), res.q
+                    yield float(deg), float(dz), 0.0, res.q
 
     @staticmethod
     def _clear(skill, params, world):
@@ -460,7 +463,6 @@ class RASNetSimPolicy:
 
         if getattr(world, "scene", None) is None:
             return None
-
         rejections = ExpertPolicy.max_rejections.get(skill.motion,
                                                      ExpertPolicy.max_rejections_default)
         return ExpertPolicy._collision_free(skill, params, world), rejections

@@ -252,7 +252,7 @@ def test_a_refused_pour_is_turned_about_the_cup_with_the_bottle_upright():
         cup = np.array(world.scene.pose("cup").position)
         hand0 = world.model.frame_pose(q, ee)[:3, 3]
         seen = []
-        for deg, dz, q_alt in RASNetSimPolicy()._poured(world, arm, q, p):
+        for deg, dz, _, q_alt in RASNetSimPolicy()._poured(world, arm, q, p):
             t = world.model.frame_pose(q_alt, ee)
             np.testing.assert_allclose(t[:3, :3] @ axis, [0.0, 0.0, 1.0], atol=2e-3)
             a = np.radians(deg)
@@ -283,6 +283,22 @@ def _pinned(policy, q_arm):
     return policy
 
 
+def _expert_grasp(world, name: str, obj: str):
+    """``(skill, params, arm, joints, q)``: the demonstrator's ``name`` grasp of ``obj`` in
+    ``world`` with the arm on the object's side, its key configuration set in ``q``."""
+    from skillgraph.sim.expert import ExpertPolicy
+
+    skill = skills.get(name)
+    arm = "right" if world.scene.pose(obj).position[1] <= 0 else "left"
+    p = skill.params({"obj": obj, "arm": arm})
+    joints = list(world.profile.arms[arm].joints)
+    kp = ExpertPolicy().key_pose(skill, p, world, lambda *a: [])
+    q = world.q_full()
+    for j, v in zip(joints, kp.q_arm, strict=True):
+        q[world.model.index(j)] = v
+    return skill, p, arm, joints, q
+
+
 @pytest.mark.sim
 def test_a_low_tilted_side_grasp_off_the_axis_is_put_on_the_skills_constraints():
     """The projection of a side grasp: a proposal 3 cm low, 2.5 cm off the can's axis and
@@ -294,20 +310,13 @@ def test_a_low_tilted_side_grasp_off_the_axis_is_put_on_the_skills_constraints()
     from skillgraph.perception.geometry import describe
     from skillgraph.policy.grounding import ground
     from skillgraph.registry import load_robot
-    from skillgraph.sim.expert import ExpertPolicy, side_grasp_height
+    from skillgraph.sim.expert import side_grasp_height
     from skillgraph.sim.world import SimWorld
 
     world = SimWorld(load_robot("humanoid"), "bar", 0)
     try:
-        skill = skills.get("side_grasp")
-        arm = "right" if world.scene.pose("fanta").position[1] <= 0 else "left"
-        p = skill.params({"obj": "fanta", "arm": arm})
-        joints = list(world.profile.arms[arm].joints)
+        skill, p, arm, joints, q = _expert_grasp(world, "side_grasp", "fanta")
         frame = world.profile.arms[arm].grasp("side_grasp", "side").frame
-        expert = ExpertPolicy().key_pose(skill, p, world, lambda *a: [])
-        q = world.q_full()
-        for j, v in zip(joints, expert.q_arm, strict=True):
-            q[world.model.index(j)] = v
         low = world.model.frame_pose(q, frame)
         a = np.radians(12.0)
         tilt = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
@@ -410,20 +419,12 @@ def test_the_search_hands_the_check_only_postures_clear_of_the_body_and_the_scen
     import itertools
 
     from skillgraph.registry import load_robot
-    from skillgraph.sim.expert import ExpertPolicy
     from skillgraph.sim.world import SimWorld
 
     world = SimWorld(load_robot("humanoid"), "bar", 0)
     try:
-        skill = skills.get("side_grasp")
-        arm = "right" if world.scene.pose("fanta").position[1] <= 0 else "left"
-        p = skill.params({"obj": "fanta", "arm": arm})
-        joints = list(world.profile.arms[arm].joints)
+        skill, p, arm, joints, q = _expert_grasp(world, "side_grasp", "fanta")
         frame = world.profile.arms[arm].grasp("side_grasp", "side").frame
-        expert = ExpertPolicy().key_pose(skill, p, world, lambda *a: [])
-        q = world.q_full()
-        for j, v in zip(joints, expert.q_arm, strict=True):
-            q[world.model.index(j)] = v
         policy = RASNetSimPolicy()
         accept = policy._clear(skill, p, world)
         n = RASNetSimPolicy.MAX_CHECKED
@@ -454,17 +455,9 @@ def test_a_power_grasp_from_above_off_the_object_is_moved_over_it_as_the_camera_
     name, obj = "lift_up", "coke"
     world = SimWorld(load_robot("humanoid"), "bar", 0)
     try:
-        skill = skills.get(name)
-        arm = "right" if world.scene.pose(obj).position[1] <= 0 else "left"
-        p = skill.params({"obj": obj, "arm": arm})
-        spec = world.profile.arms[arm]
-        joints = list(spec.joints)
-        frame = spec.ee_frame
+        skill, p, arm, joints, q = _expert_grasp(world, name, obj)
+        frame = world.profile.arms[arm].ee_frame
         expert = ExpertPolicy()
-        kp = expert.key_pose(skill, p, world, lambda *a: [])
-        q = world.q_full()
-        for j, v in zip(joints, kp.q_arm, strict=True):
-            q[world.model.index(j)] = v
         off = world.model.frame_pose(q, frame)
         off[:2, 3] += (0.02, -0.015)
         policy = RASNetSimPolicy()
