@@ -200,8 +200,9 @@ def eval_cmd(
     project: Annotated[str, typer.Option(
         "--project", help="axis (default): a side grasp's proposal is levelled, set to the "
         "skill's grasp height and its grasp point put on the object's axis, as the camera "
-        "measures them, before the check; level: the network's grasp point kept; none: the "
-        "network's output as it is (the paper's).")
+        "measures them, before the check, a grasp from above moved over the measured axis "
+        "and a pinch put on the object's measured top face; level: a side grasp levelled, "
+        "the network's grasp point kept; none: the network's output as it is (the paper's).")
     ] = "axis",
     as_json: JsonOpt = False,
 ) -> None:

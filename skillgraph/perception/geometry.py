@@ -108,6 +108,36 @@ def describe(mask: np.ndarray, camera: PinholeCamera | None = None,
     )
 
 
+class TopFace(NamedTuple):
+    centre_xy_m: tuple[float, float]
+    side_yaw_rad: float  # the direction of one of its sides (the others: +90 deg steps)
+    size_m: tuple[float, float]  # (long, short) sides
+
+
+def top_face(mask: np.ndarray, camera: PinholeCamera, plane_z: float) -> TopFace | None:
+    """Return the smallest rectangle round a mask's pixels cast onto a horizontal plane.
+
+    The plane is at ``plane_z`` (m, world): this is the pose of a flat object's top face where
+    the mask is that face and ``plane_z`` its height (a plane at the wrong height gives the
+    same shape, scaled about the camera's foot). None when fewer than 5 pixels' rays meet the
+    plane ahead of the camera.
+    """
+    v, u = np.nonzero(mask)
+    d = np.stack([(u + 0.5 - camera.cx) / camera.fx, (v + 0.5 - camera.cy) / camera.fy,
+                  np.ones(len(u))])
+    d = camera.world_from_camera[:3, :3] @ d
+    o = camera.origin
+    ahead = d[2] * (plane_z - o[2]) > 1e-9
+    if ahead.sum() < 5:
+        return None
+    t = (plane_z - o[2]) / d[2, ahead]
+    pts = (o[:2, None] + t * d[:2, ahead]).T
+    # in mm: minAreaRect works in float32 pixels-like units
+    (cx, cy), (w, h), ang = cv2.minAreaRect((pts * 1000.0).astype(np.float32))
+    return TopFace((cx / 1000.0, cy / 1000.0), float(np.radians(ang)),
+                   (max(w, h) / 1000.0, min(w, h) / 1000.0))
+
+
 def _straightness(poly: np.ndarray, area: float, ignore: np.ndarray | None) -> float:
     """Longest edge of the simplified hull (px) over sqrt(area), skipping edges whose ends or middle
     lie in ``ignore`` (cut by something in front)."""

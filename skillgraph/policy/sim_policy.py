@@ -12,7 +12,8 @@ the motion check that configuration (the motion fills its plan from the check). 
 refuses a side grasp, ``search="yaw"`` (the default) tries the same grasp turned about the
 predicted object's axis and raised or lowered a little, as the demonstrator does, and takes
 the first the check accepts (``_turned``); a grasp from above is turned about the vertical
-through its grasp point and only raised, a delivery about the vertical through the hand's
+through its grasp point and only raised (a pinch put on the measured face is followed by the
+next pinches on it instead, ``_pinches``), a delivery about the vertical through the hand's
 grasp frame (the held object stays upright) and only raised. A refused check raises
 :class:`~skillgraph.errors.InfeasibleError` with the check's reasons; a missing or mismatched
 checkpoint raises :class:`~skillgraph.errors.CheckpointError`. It never falls back to another
@@ -136,6 +137,8 @@ class RASNetSimPolicy:
     # a grasp from above: only up (most refused lift_up proposals had the thumb tip a few mm in
     # the table); the turn is about the vertical through the grasp point above the object
     HEIGHT_STEPS_TOP_M = (0.0, 0.006, 0.012)
+    #: a pinch's tilts about the fingers' axis (deg), the demonstrator's (``_top_rotations``)
+    PINCH_TILTS_DEG = (0.0, 10.0, -10.0, 20.0, -20.0)
     # a delivery: the held object turned about the vertical through the hand's grasp frame (on
     # a held can's axis, so it stays upright where it was put: the demonstrator's own free turn,
     # ``ExpertPolicy.deliver_candidates``) and raised as the demonstrator raises it
@@ -151,8 +154,10 @@ class RASNetSimPolicy:
     #: ``project`` values, how a grasp's proposal is put on the skill's own constraints
     #: before the check: ``axis`` (the default) levels a side grasp, sets its height and puts
     #: its grasp point on the object's axis as the camera measures them
-    #: (:meth:`_projected_side`), and moves a power grasp from above over the measured axis
-    #: (:meth:`_projected_top`); ``level`` only levels a side grasp and sets its height,
+    #: (:meth:`_projected_side`), moves a power grasp from above over the measured axis
+    #: (:meth:`_projected_top`) and puts a pinch on the object's measured top face, a side
+    #: along the fingers' axis (:meth:`_pinches`, for a skill that declares its objects'
+    #: ``thickness_m``); ``level`` only levels a side grasp and sets its height,
     #: keeping the network's grasp point; ``none`` checks the network's output as it is
     #: (the paper's)
     PROJECTIONS = ("axis", "level", "none")
@@ -274,14 +279,25 @@ class RASNetSimPolicy:
         elif (self.project == "axis" and skill.motion == "grasp" and approach == "top"
               and skill.posture != "top_pinch"):
             projected = self._projected_top(world, arm, q, skill, params.obj, obs)
+        turned = (0.0, 0.0, 0.0)
+        pinches = None
+        if self.project == "axis" and skill.posture == "top_pinch" and approach == "top":
+            pinches = self._pinches(world, arm, q, skill, params, obs)
+            first = next(pinches, None)
+            if first is not None:
+                frame = world.profile.arms[arm].grasp(skill.name, "top").frame
+                moved = (world.model.frame_pose(first[3], frame)[:3, 3]
+                         - world.model.frame_pose(q, frame)[:3, 3])
+                projected, turned = (first[3], tuple(float(v) for v in moved)), first[:3]
         if projected is not None:
             q, q_arm = projected[0], np.array([projected[0][world.model.index(j)]
                                                for j in joints])
         problems = check(arm, None, None, q)
-        turned = (0.0, 0.0, 0.0)
         carry = skill.motion == "deliver"
         alternatives = None  # the search round a refused proposal, if the skill has one
-        if problems and self.search == "yaw" and skill.motion == "pour":
+        if problems and self.search == "yaw" and projected is not None and pinches is not None:
+            alternatives = pinches  # the rest of the pinches on the measured face
+        elif problems and self.search == "yaw" and skill.motion == "pour":
             alternatives = self._poured(world, arm, q, params)
         elif problems and self.search == "yaw" and (approach in ("side", "top") or carry):
             frame = (world.profile.arms[arm].ee_frame if carry
@@ -413,6 +429,79 @@ class RASNetSimPolicy:
         if not res.converged:
             return None
         return res.q, tuple(float(v) for v in point - pose[:3, 3])
+
+    def _pinches(self, world, arm: str, q: np.ndarray, skill, params, obs):
+        """Yield ``(deg, dz, 0.0, q)``: pinches from above on the object's measured top face.
+
+        Each is put on the pinch's own constraints, the object's top face as the camera
+        measures it (:meth:`_top_face`), and yielded where IK reaches it from the proposal or
+        from the arm as it is (clear of the body and the scene, as the demonstrator's IK).
+
+        Beyond the paper. The shipped checkpoint's proposals miss a 6 cm tissue by 2-9 cm
+        across the table and turn 4-44 deg off its sides (the seven it proposed on unseen
+        seeds 100000-100009), and none held it (0 of 20, with or without the search). A pinch
+        closes across two opposite sides, so the skill fixes what the network need not learn:
+        the pinch point over the face's centre at the demonstrator's pinch heights above the
+        table (lowest first), the hand palm down with its fingers' axis along a side (the
+        demonstrator's turns, ``ExpertPolicy._top_rotations``: along a side or 15 or 30 deg
+        off it, an offset counting three times its angle; level, then tilted 10 or 20 deg
+        about the fingers' axis). The network keeps the choice between the sides (the turns
+        are ordered from its own) and the arm's posture (the IK starts from it). ``deg`` is
+        each pinch's turn from the network's, ``dz`` its height over the lowest.
+        """
+        import math
+
+        from skillgraph.kinematics.ik import Target
+        from skillgraph.sim.expert import _pose, _rotation_x
+
+        thickness = getattr(skill, "thickness_m", None)
+        face = None if thickness is None else self._top_face(obs, params.obj, thickness)
+        if face is None:
+            return
+        frame = world.profile.arms[arm].grasp(skill.name, "top").frame
+        net = world.model.frame_pose(q, frame)
+        net_yaw = math.atan2(net[1, 0], net[0, 0])
+        expert = self._expert()
+        turns = [(face.side_yaw_rad + k * math.pi / 2 + math.radians(off), abs(off))
+                 for k in range(4) for off in (0, 15, -15, 30, -30)]
+        yaws = [a for a, _ in sorted(turns, key=lambda t: math.degrees(
+            abs(math.remainder(t[0] - net_yaw, 2 * math.pi))) + 3 * t[1])]
+        down = np.array([0.0, 0.0, -1.0])
+        ik = self._arm_ik(world, arm, frame)
+        accept = self._clear(skill, params, world)
+        kw = {} if accept is None else {"accept": accept[0], "max_rejections": accept[1]}
+        heights = expert.pinch_heights_m
+        for yaw, tilt, h in itertools.product(yaws, self.PINCH_TILTS_DEG, heights):
+            x = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+            rot = np.column_stack([x, np.cross(down, x), down]) @ _rotation_x(math.radians(tilt))
+            target = _pose(rot, np.r_[face.centre_xy_m, obs.table_z + h])
+            found: list[np.ndarray] = []
+            for start in (q, world.q_full()):
+                res = ik.solve(Target.pose(target), start, **kw)
+                if res.converged and not any(np.abs(res.q - f).max() < 0.1 for f in found):
+                    found.append(res.q)
+                    deg = math.degrees(math.remainder(yaw - net_yaw, 2 * math.pi))
+                    yield deg, float(h - heights[0]), 0.0, res.q
+
+    @staticmethod
+    def _top_face(obs, obj: str, thickness_m: float):
+        """Return the object's top face as the camera measures it, or None.
+
+        Its grounded mask is cast onto the plane ``thickness_m`` over the table
+        (:func:`skillgraph.perception.geometry.top_face`).
+        """
+        from skillgraph.perception.geometry import top_face
+        from skillgraph.policy.grounding import ground
+
+        if obs.camera_model is None or obs.table_z is None:
+            return None
+        try:
+            _, mask = ground(obs.rgb, obj, observation=obs)
+        except GroundingError:
+            return None
+        if mask is None or mask.sum() < 5:
+            return None
+        return top_face(mask, obs.camera_model, obs.table_z + thickness_m)
 
     def _expert(self):
         """The scripted demonstrator, made once: scripted skills' key poses and its parameters."""

@@ -1,5 +1,7 @@
 """Outline and opening descriptors on synthetic masks (no simulator)."""
 
+import math
+
 import cv2
 import numpy as np
 import pytest
@@ -113,6 +115,48 @@ def test_a_can_sized_box_and_a_tissue_keep_the_square_base_reading():
     assert flat.depth_ratio > 0.9 and tall.depth_ratio > 1.5  # seen whole: as deep as wide or more
     for d in (tall, flat):
         assert np.hypot(d.foot_xy_m[0] - 0.45, d.foot_xy_m[1] - 0.05) < 0.012
+
+
+def _top_face_mask(cam, centre, side_m, z, yaw_deg):
+    """Only the top face of a square slab (what a tissue's colour grounding keeps)."""
+    c, s = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
+    rot = np.array([[c, -s], [s, c]])
+    corners = [[*(np.asarray(centre) + rot @ (np.array([dx, dy]) * side_m)), z]
+               for dx, dy in ((-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5))]
+    m = np.zeros((cam.height, cam.width), np.uint8)
+    cv2.fillConvexPoly(m, np.round(cam.project(np.array(corners))).astype(np.int32), 1)
+    return m > 0
+
+
+@pytest.mark.parametrize("centre", [(0.45, -0.20), (0.35, 0.10)])
+@pytest.mark.parametrize("yaw", [0.0, 25.0, 62.0])
+def test_a_top_face_cast_at_its_height_gives_its_centre_sides_and_size(centre, yaw):
+    """A 6 cm square face 1.8 cm over the table: its centre within 2 mm, a side's direction
+    within 1 deg (sides repeat every 90 deg), its sides within 3 mm; cast on the table
+    plane instead, the same square comes out scaled about the camera's foot (further, larger)."""
+    from skillgraph.perception.geometry import top_face
+
+    cam = _head_camera()
+    z = TABLE_Z + 0.018
+    face = top_face(_top_face_mask(cam, centre, 0.06, z, yaw), cam, z)
+    assert np.hypot(face.centre_xy_m[0] - centre[0], face.centre_xy_m[1] - centre[1]) < 0.002
+    assert abs(math.remainder(face.side_yaw_rad - math.radians(yaw), math.pi / 2)) < math.radians(1)
+    np.testing.assert_allclose(face.size_m, (0.06, 0.06), atol=0.003)
+
+    low = top_face(_top_face_mask(cam, centre, 0.06, z, yaw), cam, TABLE_Z)
+    scale = (cam.origin[2] - TABLE_Z) / (cam.origin[2] - z)
+    foot = cam.origin[:2]
+    np.testing.assert_allclose(low.centre_xy_m, foot + (np.asarray(centre) - foot) * scale,
+                               atol=0.002)
+    assert low.size_m[1] > 0.06 * scale - 0.003
+
+
+def test_a_top_face_on_a_plane_no_ray_meets_is_none():
+    from skillgraph.perception.geometry import top_face
+
+    cam = _head_camera()
+    mask = _top_face_mask(cam, (0.4, 0.0), 0.06, TABLE_Z, 0.0)
+    assert top_face(mask, cam, cam.origin[2] + 0.5) is None  # every ray goes down, away from it
 
 
 def test_a_folded_tissue_reads_surely_flat():

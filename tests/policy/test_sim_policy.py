@@ -1,5 +1,6 @@
 """The ``rasnet`` policy adapter: checkpoint lookup, joint mapping, refusals (no simulator)."""
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -488,5 +489,82 @@ def test_a_power_grasp_from_above_off_the_object_is_moved_over_it_as_the_camera_
             want_q = ([q_out[world.model.index(j)] for j in joints] if project == "axis"
                       else q_off)
             np.testing.assert_allclose(kp.q_arm, want_q, atol=5e-3)
+    finally:
+        world.close()
+
+
+@pytest.mark.sim
+def test_a_pinch_off_the_tissue_is_put_on_its_top_face_as_the_camera_sees_it(monkeypatch):
+    """The projection of a pinch from above: a proposal 2.5 cm off the tissue and turned 25 deg
+    comes back over the face's centre as the camera measures it, at the demonstrator's pinch
+    height, the fingers' axis level and along a side (or 15 or 30 deg off it); a refused
+    pinch is followed by the next on the same face; ``project="none"`` checks the proposal
+    as it is; a pinch skill that declares no thickness is not projected."""
+    from skillgraph.kinematics.ik import Target
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.expert import ExpertPolicy
+    from skillgraph.sim.world import SimWorld
+
+    world = SimWorld(load_robot("humanoid"), "bar", 0)
+    try:
+        skill, p, arm, joints, q = _expert_grasp(world, "top_pinch", "tissue")
+        frame = world.profile.arms[arm].grasp("top_pinch", "top").frame
+        off = world.model.frame_pose(q, frame)
+        a = np.radians(-25.0)
+        turn = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+        off[:3, :3] = turn @ off[:3, :3]
+        off[:2, 3] += (0.02, -0.015)
+        policy = RASNetSimPolicy()
+        res = policy._arm_ik(world, arm, frame).solve(Target.pose(off), q)
+        assert res.converged
+        off = world.model.frame_pose(res.q, frame)
+
+        tissue = world.scene.pose("tissue").matrix()
+        side = np.arctan2(tissue[1, 0], tissue[0, 0])
+        table_z = world.profile.workspace.table_height_m
+        lowest = ExpertPolicy.pinch_heights_m[0]
+        yaw = lambda t: np.arctan2(t[1, 0], t[0, 0])  # noqa: E731  (the fingers' axis)
+
+        def on_the_face(q_out, dz):
+            out = world.model.frame_pose(q_out, frame)
+            assert np.linalg.norm(out[:2, 3] - tissue[:2, 3]) < 0.004
+            assert abs(out[2, 3] - (table_z + lowest + dz)) < 1.5e-3
+            assert abs(out[2, 0]) < 0.02 and out[2, 2] < -np.cos(np.radians(21))  # palm down
+            rel = np.degrees(np.remainder(yaw(out) - side + np.pi / 4, np.pi / 2) - np.pi / 4)
+            assert min(abs(rel - k) for k in (0, 15, -15, 30, -30)) < 1.0
+            return out
+
+        obs = world.observe()
+        pinches = list(itertools.islice(policy._pinches(world, arm, res.q, skill, p, obs), 6))
+        assert len(pinches) == 6
+        for deg, dz, back, q_out in pinches:
+            out = on_the_face(q_out, dz)
+            assert back == 0.0
+            assert abs(np.degrees(np.remainder(yaw(out) - yaw(off) + np.pi, 2 * np.pi) - np.pi)
+                       - deg) < 1.0
+
+        q_off = [res.q[world.model.index(j)] for j in joints]
+        for project in ("none", "axis"):
+            net = _pinned(make_policy(joints=joints, skill="top_pinch"), q_off)
+            kp = RASNetSimPolicy({"top_pinch": net}, gmm_mode="none", project=project
+                                 ).key_pose(skill, p, world, lambda *a: [])
+            want = (q_off if project == "none"
+                    else [pinches[0][3][world.model.index(j)] for j in joints])
+            np.testing.assert_allclose(kp.q_arm, want, atol=5e-3)
+            assert (kp.info["projected_m"] is None) == (project == "none")
+
+        # refused twice: the third pinch on the face is the one taken
+        net = _pinned(make_policy(joints=joints, skill="top_pinch"), q_off)
+        check = RefuseFirst(2)
+        kp = RASNetSimPolicy({"top_pinch": net}, gmm_mode="none").key_pose(skill, p, world,
+                                                                           check)
+        assert len(check.calls) == 3
+        q_kp = world.q_full()
+        for j, v in zip(joints, kp.q_arm, strict=True):
+            q_kp[world.model.index(j)] = v
+        on_the_face(q_kp, kp.info["raised_m"])
+
+        monkeypatch.setattr(type(skill), "thickness_m", None)
+        assert list(policy._pinches(world, arm, res.q, skill, p, obs)) == []
     finally:
         world.close()
