@@ -225,7 +225,8 @@ def render_labelled(seed: int, profile, min_pixels: int = 150) -> LabelledScene:
             rgb=frame.rgb,
             camera=world.camera_name,
             table_z=profile.workspace.table_height_m,
-            camera_model=PinholeCamera(k.fx, k.fy, k.cx, k.cy, k.width_px, k.height_px, pose),
+            camera_model=PinholeCamera.from_opencv(k.fx, k.fy, k.cx, k.cy, k.width_px,
+                                                   k.height_px, pose),
         )
         facts = _side_passes_over_low(world, read_state(world, Thresholds()), Thresholds())
         items = {e.scene_name: e.item for e in spec.objects}

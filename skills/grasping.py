@@ -90,5 +90,5 @@ class TopPinch(_Grasp):
     # frame does not measure it, and the learned policy's projection (``--project axis``)
     # casts the object's top face from the frame onto the plane this far above the table.
     # Each cm off moves the face's centre about 0.8 cm along the line of sight (the shipped
-    # checkpoint on 20 unseen scenes: 0.80 at 1.8 cm, 0.50 at 1.0 cm, 0.70 at 2.6 cm).
+    # checkpoint on 20 unseen scenes, session 31: 0.80 at 1.8 cm, 0.50 at 1.0, 0.70 at 2.6).
     thickness_m = 0.018

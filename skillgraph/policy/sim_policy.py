@@ -445,9 +445,10 @@ class RASNetSimPolicy:
         table (lowest first), the hand palm down with its fingers' axis along a side (the
         demonstrator's turns, ``ExpertPolicy._top_rotations``: along a side or 15 or 30 deg
         off it, an offset counting three times its angle; level, then tilted 10 or 20 deg
-        about the fingers' axis). The network keeps the choice between the sides (the turns
-        are ordered from its own) and the arm's posture (the IK starts from it). ``deg`` is
-        each pinch's turn from the network's, ``dz`` its height over the lowest.
+        about the fingers' axis, 30 deg off only level). The network keeps the choice between
+        the sides (the turns are ordered from its own) and the arm's posture (the IK starts
+        from it). ``deg`` is each pinch's turn from the network's, ``dz`` its height over the
+        lowest.
         """
         import math
 
@@ -464,14 +465,16 @@ class RASNetSimPolicy:
         expert = self._expert()
         turns = [(face.side_yaw_rad + k * math.pi / 2 + math.radians(off), abs(off))
                  for k in range(4) for off in (0, 15, -15, 30, -30)]
-        yaws = [a for a, _ in sorted(turns, key=lambda t: math.degrees(
-            abs(math.remainder(t[0] - net_yaw, 2 * math.pi))) + 3 * t[1])]
+        turns.sort(key=lambda t: math.degrees(abs(math.remainder(t[0] - net_yaw, 2 * math.pi)))
+                   + 3 * t[1])
         down = np.array([0.0, 0.0, -1.0])
         ik = self._arm_ik(world, arm, frame)
         accept = self._clear(skill, params, world)
         kw = {} if accept is None else {"accept": accept[0], "max_rejections": accept[1]}
         heights = expert.pinch_heights_m
-        for yaw, tilt, h in itertools.product(yaws, self.PINCH_TILTS_DEG, heights):
+        for (yaw, off), tilt, h in itertools.product(turns, self.PINCH_TILTS_DEG, heights):
+            if tilt and off >= expert.pinch_level_beyond_deg:
+                continue   # far off a side, only level (as the demonstrator)
             x = np.array([math.cos(yaw), math.sin(yaw), 0.0])
             rot = np.column_stack([x, np.cross(down, x), down]) @ _rotation_x(math.radians(tilt))
             target = _pose(rot, np.r_[face.centre_xy_m, obs.table_z + h])

@@ -74,6 +74,11 @@ class ExpertPolicy:
     # (1000-1011); 3 cm: 1 of 12.
     top_grasp_thumbward_m = 0.02
     pinch_heights_m = (0.006, 0.008, 0.011)  # pinch point above the object's bottom
+    # A pinch this far off a side's normal or more is only tried level: tilted too, its tips
+    # meet the tissue near a corner on a slope, and it closed without holding on 4 of the 5
+    # unseen seeds where it was taken (top_pinch/tissue, seeds 100000-100049: 30 deg off and
+    # tilted 10 or 20 deg; level, all 3 held)
+    pinch_level_beyond_deg = 30.0
     # a parallel gripper's grasp frame (between the jaws) from its profile's top-grasp height
     # above the object's bottom: there, a little higher, a little lower (tips nearer the table)
     gripper_height_offsets_m = (0.0, 0.004, -0.002)
@@ -314,8 +319,10 @@ class ExpertPolicy:
             score = {y: math.degrees(abs(math.remainder(y - comfy, 2 * math.pi))) + 3 * off
                      for y, off in turn}
             yaws = sorted((y for y, off in turn if score[y] - 3 * off <= 100), key=score.get)
+            level_only = {y for y, off in turn if off >= ExpertPolicy.pinch_level_beyond_deg}
         else:
             yaws = [comfy + math.radians(15 * k) for k in sorted(range(-12, 12), key=abs)]
+            level_only = set()
         z = np.array([0.0, 0.0, -1.0])
         tilts = [0.0, 10.0, -10.0, 20.0, -20.0]
         if tall and not pinch:
@@ -328,7 +335,7 @@ class ExpertPolicy:
         for yaw in yaws:
             x = np.array([math.cos(yaw), math.sin(yaw), 0.0])
             rot = np.column_stack([x, np.cross(z, x), z])
-            for r in rolls:
+            for r in rolls[:1] if yaw in level_only else rolls:
                 yield rot @ r
 
     # -- the policy interface ----------------------------------------------------------------

@@ -82,7 +82,8 @@ class SimWorld(World):
         cam = Camera.from_spec(spec, pose, resolution)
         frame = cam.render(self.client)
         k = cam.intrinsics
-        model = PinholeCamera(k.fx, k.fy, k.cx, k.cy, k.width_px, k.height_px, pose)
+        model = PinholeCamera.from_opencv(k.fx, k.fy, k.cx, k.cy, k.width_px, k.height_px,
+                                          pose)
         return Observation(rgb=frame.rgb, camera=self.camera_name, camera_model=model,
                            table_z=self.profile.workspace.table_height_m)
 

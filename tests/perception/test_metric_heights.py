@@ -72,3 +72,32 @@ def test_heights_against_the_simulator(seed):
         checked += 1
     assert checked >= 4  # two cans, the tissue and the box at least
     assert np.isfinite([h for _, h, _ in heights.values()]).all()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_tissues_top_face_cast_at_its_height_is_where_it_lies(seed):
+    """The camera model's rays agree with the renderer's pixels: the tissue's grounded mask (its
+    top face) cast onto the plane of its top gives its centre within 0.5 mm and its sides
+    within 1 deg. With the simulator's OpenCV intrinsics taken as this model's (pixel ``i``
+    centred at ``i`` against ``i + 0.5``) every centre came out 1.2-1.6 mm off the same way."""
+    import math
+
+    from skillgraph.perception.geometry import top_face
+    from skillgraph.policy.grounding import ground
+    from skillgraph.registry import load_robot
+    from skillgraph.sim.world import SimWorld
+
+    world = SimWorld(load_robot("humanoid"), "bar", seed)
+    try:
+        obs = world.observe()
+        _, mask = ground(obs.rgb, "tissue", observation=obs)
+        corners = world.scene.box_corners("tissue")
+        top = corners[corners[:, 2] > corners[:, 2].mean()]
+        face = top_face(mask, obs.camera_model, float(top[:, 2].mean()))
+        centre = top.mean(axis=0)[:2]
+        assert np.linalg.norm(np.array(face.centre_xy_m) - centre) < 5e-4
+        side = world.scene.pose("tissue").matrix()[:3, 0]
+        off = math.remainder(face.side_yaw_rad - math.atan2(side[1], side[0]), math.pi / 2)
+        assert abs(math.degrees(off)) < 1.0
+    finally:
+        world.close()

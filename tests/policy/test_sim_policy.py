@@ -535,8 +535,8 @@ def test_a_pinch_off_the_tissue_is_put_on_its_top_face_as_the_camera_sees_it(mon
             return out
 
         obs = world.observe()
-        pinches = list(itertools.islice(policy._pinches(world, arm, res.q, skill, p, obs), 6))
-        assert len(pinches) == 6
+        pinches = list(itertools.islice(policy._pinches(world, arm, res.q, skill, p, obs), 3))
+        assert len(pinches) == 3
         for deg, dz, back, q_out in pinches:
             out = on_the_face(q_out, dz)
             assert back == 0.0

@@ -63,3 +63,25 @@ def test_a_low_object_and_a_pinch_keep_tilts_within_20_deg():
         assert tall == {0, 10, -10, 20, -20, 30, -30}
     finally:
         world.close()
+
+
+def test_a_pinch_30_deg_off_a_side_is_only_tried_level():
+    """Along a side or 15 deg off it a pinch is tried level and tilted up to 20 deg; 30 deg off
+    (``pinch_level_beyond_deg``), level only."""
+    from skillgraph.sim.pose import quat_to_matrix
+
+    world = case_world({c.name: c for c in CASES}["top_pinch/tissue"], load_robot("humanoid"),
+                       1000, ExpertPolicy())
+    try:
+        pose = world.scene.pose("tissue")
+        side = quat_to_matrix(pose.orientation)[:, 0]
+        side_yaw = math.atan2(side[1], side[0])
+        tilts: dict[int, set[int]] = {}
+        for r in ExpertPolicy._top_rotations(world, "right", pose.position, pose, pinch=True):
+            off = math.degrees(math.remainder(math.atan2(r[1, 0], r[0, 0]) - side_yaw,
+                                              math.pi / 2))
+            tilts.setdefault(round(abs(off)), set()).add(round(_tilt_deg(r)))
+        assert tilts[0] == tilts[15] == {0, 10, -10, 20, -20}
+        assert tilts[30] == {0}
+    finally:
+        world.close()
