@@ -39,8 +39,8 @@ class PinholeCamera(NamedTuple):
 
         This model's pixel ``i`` spans ``[i, i + 1]`` (its ray goes through ``i + 0.5``), so
         the principal point moves half a pixel. Taken as they are, the rays were half a pixel
-        off: 0.9 mm across and 0.8 mm along the table at the humanoid's head camera, the
-        bias of every face and footprint measured (20 bar scenes' tissues).
+        off: the humanoid's head camera put every face and footprint 0.9 mm toward the world's
+        -x and 0.8 mm toward its -y (the tissues of bar seeds 100000-100011; 0.01 mm after).
         """
         return PinholeCamera(fx, fy, cx + 0.5, cy + 0.5, width, height,
                              np.asarray(world_from_camera, dtype=float))
