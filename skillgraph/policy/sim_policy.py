@@ -325,10 +325,8 @@ class RASNetSimPolicy:
                                                               else projected[1])})
 
     @staticmethod
-    def _measured(obs, obj: str):
-        """The object's descriptors as the camera measures them (its grounded mask cast on the
-        table plane, ``perception.geometry.describe``); None where they cannot be had."""
-        from skillgraph.perception.geometry import describe
+    def _grounded(obs, obj: str, min_px: int = 1):
+        """The object's grounded mask in a calibrated frame; None where there is none."""
         from skillgraph.policy.grounding import ground
 
         if obs.camera_model is None or obs.table_z is None:
@@ -337,9 +335,16 @@ class RASNetSimPolicy:
             _, mask = ground(obs.rgb, obj, observation=obs)
         except GroundingError:
             return None
-        if mask is None or not mask.any():
-            return None
-        return describe(mask, obs.camera_model, obs.table_z)
+        return None if mask is None or mask.sum() < min_px else mask
+
+    @classmethod
+    def _measured(cls, obs, obj: str):
+        """The object's descriptors as the camera measures them (its grounded mask cast on the
+        table plane, ``perception.geometry.describe``); None where they cannot be had."""
+        from skillgraph.perception.geometry import describe
+
+        mask = cls._grounded(obs, obj)
+        return None if mask is None else describe(mask, obs.camera_model, obs.table_z)
 
     def _projected_side(self, world, arm: str, q: np.ndarray, obj: str, obs,
                         on_axis: bool = True):
@@ -486,25 +491,18 @@ class RASNetSimPolicy:
                     deg = math.degrees(math.remainder(yaw - net_yaw, 2 * math.pi))
                     yield deg, float(h - heights[0]), 0.0, res.q
 
-    @staticmethod
-    def _top_face(obs, obj: str, thickness_m: float):
+    @classmethod
+    def _top_face(cls, obs, obj: str, thickness_m: float):
         """Return the object's top face as the camera measures it, or None.
 
         Its grounded mask is cast onto the plane ``thickness_m`` over the table
         (:func:`skillgraph.perception.geometry.top_face`).
         """
         from skillgraph.perception.geometry import top_face
-        from skillgraph.policy.grounding import ground
 
-        if obs.camera_model is None or obs.table_z is None:
-            return None
-        try:
-            _, mask = ground(obs.rgb, obj, observation=obs)
-        except GroundingError:
-            return None
-        if mask is None or mask.sum() < 5:
-            return None
-        return top_face(mask, obs.camera_model, obs.table_z + thickness_m)
+        mask = cls._grounded(obs, obj, min_px=5)
+        return None if mask is None else top_face(mask, obs.camera_model,
+                                                  obs.table_z + thickness_m)
 
     def _expert(self):
         """The scripted demonstrator, made once: scripted skills' key poses and its parameters."""
