@@ -123,19 +123,24 @@ def top_face(mask: np.ndarray, camera: PinholeCamera, plane_z: float) -> TopFace
     plane ahead of the camera.
     """
     v, u = np.nonzero(mask)
-    d = np.stack([(u + 0.5 - camera.cx) / camera.fx, (v + 0.5 - camera.cy) / camera.fy,
-                  np.ones(len(u))])
-    d = camera.world_from_camera[:3, :3] @ d
-    o = camera.origin
-    ahead = d[2] * (plane_z - o[2]) > 1e-9
-    if ahead.sum() < 5:
+    pts = _on_plane(camera, u, v, plane_z)
+    if pts.shape[1] < 5:
         return None
-    t = (plane_z - o[2]) / d[2, ahead]
-    pts = (o[:2, None] + t * d[:2, ahead]).T
     # in mm: minAreaRect works in float32 pixels-like units
-    (cx, cy), (w, h), ang = cv2.minAreaRect((pts * 1000.0).astype(np.float32))
+    (cx, cy), (w, h), ang = cv2.minAreaRect((pts.T * 1000.0).astype(np.float32))
     return TopFace((cx / 1000.0, cy / 1000.0), float(np.radians(ang)),
                    (max(w, h) / 1000.0, min(w, h) / 1000.0))
+
+
+def _on_plane(cam: PinholeCamera, u: np.ndarray, v: np.ndarray, z: float) -> np.ndarray:
+    """Where the rays through pixels ``(u, v)`` meet the horizontal plane at ``z``: a 2xN array
+    of xy (m), for the rays that meet it ahead of the camera only."""
+    d = np.stack([(u + 0.5 - cam.cx) / cam.fx, (v + 0.5 - cam.cy) / cam.fy, np.ones(len(u))])
+    d = cam.world_from_camera[:3, :3] @ d
+    o = cam.origin
+    ahead = d[2] * np.sign(z - o[2]) > 1e-6
+    t = (z - o[2]) / d[2, ahead]
+    return o[:2, None] + t * d[:2, ahead]
 
 
 def _straightness(poly: np.ndarray, area: float, ignore: np.ndarray | None) -> float:
@@ -205,14 +210,12 @@ def _metric(mask: np.ndarray, cam: PinholeCamera, table_z: float, offset: tuple[
     u, v = u + offset[0], v + offset[1]
     if len(u) < 4:
         return _nan3(), float("nan"), float("nan"), False, float("nan")
-    d = np.stack([(u + 0.5 - cam.cx) / cam.fx, (v + 0.5 - cam.cy) / cam.fy, np.ones(len(u))])
-    d = cam.world_from_camera[:3, :3] @ d
     o = cam.origin
-    ahead = d[2] < -1e-6
-    if ahead.sum() < 4 or o[2] <= table_z:
+    if o[2] <= table_z:
         return _nan3(), float("nan"), float("nan"), False, float("nan")
-    t = (table_z - o[2]) / d[2, ahead]
-    pts = o[:2, None] + t * d[:2, ahead]
+    pts = _on_plane(cam, u, v, table_z)
+    if pts.shape[1] < 4:
+        return _nan3(), float("nan"), float("nan"), False, float("nan")
     view = np.median(pts, axis=1) - o[:2]
     view /= max(np.linalg.norm(view), 1e-9)
     across = np.array([-view[1], view[0]])

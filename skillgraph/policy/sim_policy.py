@@ -137,8 +137,6 @@ class RASNetSimPolicy:
     # a grasp from above: only up (most refused lift_up proposals had the thumb tip a few mm in
     # the table); the turn is about the vertical through the grasp point above the object
     HEIGHT_STEPS_TOP_M = (0.0, 0.006, 0.012)
-    #: a pinch's tilts about the fingers' axis (deg), the demonstrator's (``_top_rotations``)
-    PINCH_TILTS_DEG = (0.0, 10.0, -10.0, 20.0, -20.0)
     # a delivery: the held object turned about the vertical through the hand's grasp frame (on
     # a held can's axis, so it stays upright where it was put: the demonstrator's own free turn,
     # ``ExpertPolicy.deliver_candidates``) and raised as the demonstrator raises it
@@ -448,17 +446,17 @@ class RASNetSimPolicy:
         closes across two opposite sides, so the skill fixes what the network need not learn:
         the pinch point over the face's centre at the demonstrator's pinch heights above the
         table (lowest first), the hand palm down with its fingers' axis along a side (the
-        demonstrator's turns, ``ExpertPolicy._top_rotations``: along a side or 15 or 30 deg
-        off it, an offset counting three times its angle; level, then tilted 10 or 20 deg
-        about the fingers' axis, 30 deg off only level). The network keeps the choice between
-        the sides (the turns are ordered from its own) and the arm's posture (the IK starts
-        from it). ``deg`` is each pinch's turn from the network's, ``dz`` its height over the
-        lowest.
+        demonstrator's turns, ``skillgraph.sim.expert.pinch_rotations``: along a side or 15
+        or 30 deg off it, an offset counting three times its angle; level, then tilted 10 or
+        20 deg about the fingers' axis, 30 deg off only level). The network keeps the choice
+        between the sides (the turns are ordered from its own) and the arm's posture (the IK
+        starts from it). ``deg`` is each pinch's turn from the network's, ``dz`` its height
+        over the lowest.
         """
         import math
 
         from skillgraph.kinematics.ik import Target
-        from skillgraph.sim.expert import _pose, _rotation_x
+        from skillgraph.sim.expert import _pose, pinch_rotations
 
         thickness = getattr(skill, "thickness_m", None)
         face = None if thickness is None else self._top_face(obs, params.obj, thickness)
@@ -467,21 +465,13 @@ class RASNetSimPolicy:
         frame = world.profile.arms[arm].grasp(skill.name, "top").frame
         net = world.model.frame_pose(q, frame)
         net_yaw = math.atan2(net[1, 0], net[0, 0])
-        expert = self._expert()
-        turns = [(face.side_yaw_rad + k * math.pi / 2 + math.radians(off), abs(off))
-                 for k in range(4) for off in (0, 15, -15, 30, -30)]
-        turns.sort(key=lambda t: math.degrees(abs(math.remainder(t[0] - net_yaw, 2 * math.pi)))
-                   + 3 * t[1])
-        down = np.array([0.0, 0.0, -1.0])
+        sides = [face.side_yaw_rad, face.side_yaw_rad + math.pi / 2]
         ik = self._arm_ik(world, arm, frame)
         accept = self._clear(skill, params, world)
         kw = {} if accept is None else {"accept": accept[0], "max_rejections": accept[1]}
-        heights = expert.pinch_heights_m
-        for (yaw, off), tilt, h in itertools.product(turns, self.PINCH_TILTS_DEG, heights):
-            if tilt and off >= expert.pinch_level_beyond_deg:
-                continue   # far off a side, only level (as the demonstrator)
-            x = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-            rot = np.column_stack([x, np.cross(down, x), down]) @ _rotation_x(math.radians(tilt))
+        heights = self._expert().pinch_heights_m
+        for rot, h in itertools.product(pinch_rotations(sides, net_yaw), heights):
+            yaw = math.atan2(rot[1, 0], rot[0, 0])
             target = _pose(rot, np.r_[face.centre_xy_m, obs.table_z + h])
             found: list[np.ndarray] = []
             for start in (q, world.q_full()):

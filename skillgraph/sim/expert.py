@@ -309,23 +309,14 @@ class ExpertPolicy:
         comfy = math.atan2(centre[1] - shoulder[1], centre[0] - shoulder[0]) + sign * math.radians(40)
         if pinch:
             axes = quat_to_matrix(pose.orientation)
-            horiz = [axes[:, i] for i in range(3) if abs(axes[2, i]) < 0.7]
-            # up to 30 deg off a side's normal: with fingertip friction near 1 the squeeze still
-            # holds, and a 6-DoF arm reaches a palm-down hand in only a 45-75 deg window of yaws
-            # (a square squeezed off-normal holds less well: an offset counts three times its
-            # angle away from the comfortable yaw; yaws more than 100 deg off it are out of reach)
-            turn = [(math.atan2(a[1], a[0]) + flip + math.radians(off), abs(off)) for a in horiz
-                    for flip in (0.0, math.pi) for off in (0, 15, -15, 30, -30)]
-            score = {y: math.degrees(abs(math.remainder(y - comfy, 2 * math.pi))) + 3 * off
-                     for y, off in turn}
-            yaws = sorted((y for y, off in turn if score[y] - 3 * off <= 100), key=score.get)
-            level_only = {y for y, off in turn if off >= ExpertPolicy.pinch_level_beyond_deg}
-        else:
-            yaws = [comfy + math.radians(15 * k) for k in sorted(range(-12, 12), key=abs)]
-            level_only = set()
+            sides = [math.atan2(axes[1, i], axes[0, i]) for i in range(3) if abs(axes[2, i]) < 0.7]
+            # yaws more than 100 deg off the comfortable one are out of reach
+            yield from pinch_rotations(sides, comfy, within_deg=100.0)
+            return
+        yaws = [comfy + math.radians(15 * k) for k in sorted(range(-12, 12), key=abs)]
         z = np.array([0.0, 0.0, -1.0])
-        tilts = [0.0, 10.0, -10.0, 20.0, -20.0]
-        if tall and not pinch:
+        tilts = list(PINCH_TILTS_DEG)
+        if tall:
             # round a tall can's top the opened thumb reaches 5-8 cm down its side, into a 7 cm
             # wall in front of it at every yaw the arm reaches far out; tilted 30 deg it clears
             # it (lift_up/fanta side-blocked, bench seeds 1006, 1008, 1018 and 1019, refused
@@ -335,7 +326,7 @@ class ExpertPolicy:
         for yaw in yaws:
             x = np.array([math.cos(yaw), math.sin(yaw), 0.0])
             rot = np.column_stack([x, np.cross(z, x), z])
-            for r in rolls[:1] if yaw in level_only else rolls:
+            for r in rolls:
                 yield rot @ r
 
     # -- the policy interface ----------------------------------------------------------------
@@ -929,6 +920,34 @@ def _pinches_across_sides(skill) -> bool:
 
 def _yaw_of(v: np.ndarray) -> float:
     return math.atan2(float(v[1]), float(v[0]))
+
+
+# a palm-down hand's tilts about the fingers' axis (deg), level first
+PINCH_TILTS_DEG = (0.0, 10.0, -10.0, 20.0, -20.0)
+
+
+def pinch_rotations(sides: list[float], reference: float, within_deg: float | None = None):
+    """Yield palm-down pinch rotations across an object's sides, the likeliest first.
+
+    ``sides`` are the yaws (rad) of the object's horizontal axes; the fingers' axis runs along
+    one of them, either way round, or 15 or 30 deg off it: with fingertip friction near 1 the
+    squeeze still holds, and a 6-DoF arm reaches a palm-down hand in only a 45-75 deg window
+    of yaws. They are ordered by their turn from ``reference`` (rad), an offset off a side
+    counting three times its angle (a square squeezed off-normal holds less well); with
+    ``within_deg``, turns further than that from it are left out. Each is tried level, then
+    tilted (``PINCH_TILTS_DEG``), but one ``pinch_level_beyond_deg`` off a side only level.
+    """
+    turns = [(a + flip + math.radians(off), abs(off)) for a in sides
+             for flip in (0.0, math.pi) for off in (0, 15, -15, 30, -30)]
+    dist = {y: math.degrees(abs(math.remainder(y - reference, 2 * math.pi))) for y, _ in turns}
+    turns = [t for t in turns if within_deg is None or dist[t[0]] <= within_deg]
+    z = np.array([0.0, 0.0, -1.0])
+    for yaw, off in sorted(turns, key=lambda t: dist[t[0]] + 3 * t[1]):
+        x = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        rot = np.column_stack([x, np.cross(z, x), z])
+        level = off >= ExpertPolicy.pinch_level_beyond_deg
+        for t in PINCH_TILTS_DEG[:1] if level else PINCH_TILTS_DEG:
+            yield rot @ _rotation_x(math.radians(t))
 
 
 def _rotation_x(a: float) -> np.ndarray:
